@@ -1,0 +1,33 @@
+"""
+Design of shaped force profiles by linear programming (numpy/scipy only).
+
+The workflow is validate, build, solve, wrap::
+
+    from shaper_ros.design import load_spec, design
+    spec = load_spec('config/paper_nonrobust.yaml')   # SpecError if malformed
+    result = design(spec)                              # DesignResult
+    result.status, result.final_time, result.profile
+
+Nothing under this package imports ROS.
+"""
+
+from .designs import design, DesignResult, parameter_samples, SearchPoint
+from .errors import SpecError
+from .evaluate import evaluate, Evaluation, simulate, Sweep, sweep, Trajectory
+from .force_profile import Profile
+from .formulation import DesignLP, minimax_lp, reach_lp
+from .lp import LinearProgram, LPSolution, solve_lp, SolverOptions
+from .plant import Modes, Parameter, Plant
+from .postprocess import dechatter, Dechattered, holding_gain
+from .spec import (DesignOptions, DesignSpec, load_spec, Move, OutputLimit,
+                   spec_from_dict, Uncertainty)
+
+__all__ = [
+    'DesignResult', 'SearchPoint', 'design', 'parameter_samples',
+    'SpecError', 'Evaluation', 'Sweep', 'Trajectory', 'evaluate', 'simulate',
+    'sweep', 'DesignLP', 'minimax_lp', 'reach_lp', 'LinearProgram',
+    'LPSolution', 'SolverOptions', 'solve_lp', 'Modes', 'Parameter', 'Plant',
+    'Dechattered', 'dechatter', 'holding_gain', 'Profile', 'DesignOptions',
+    'DesignSpec', 'Move', 'OutputLimit', 'Uncertainty', 'load_spec',
+    'spec_from_dict',
+]

@@ -1,0 +1,133 @@
+"""Exact zero-order-hold discretization and sensitivity augmentation."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float
+        ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Discretize ``xdot = A x + B u`` exactly for an input held over ``dt``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+        System matrix.
+    B : ndarray, shape (r,) or (r, m)
+        Input matrix.
+    dt : float
+        Hold interval (s).
+
+    Returns
+    -------
+    G : ndarray, shape (r, r)
+        ``expm(A dt)``.
+    H : ndarray, same shape as B
+        ``int_0^dt expm(A s) ds B``.
+
+    """
+    B2 = B.reshape(B.shape[0], -1)
+    r, m = B2.shape
+    block = np.zeros((r + m, r + m))
+    block[:r, :r] = A
+    block[:r, r:] = B2
+    E = scipy.linalg.expm(block * dt)
+    return E[:r, :r], E[:r, r:].reshape(B.shape)
+
+
+def zoh_fractions(A: np.ndarray, B: np.ndarray, dt: float, substeps: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Propagators from a sample to ``j/substeps`` of the way to the next.
+
+    Returns
+    -------
+    Phi : ndarray, shape (substeps, r, r)
+        ``expm(A j h)`` for j = 1..substeps, h = dt/substeps.
+    Gamma : ndarray, shape (substeps, r)
+        The matching input columns; ``Phi[-1], Gamma[-1]`` equal ``zoh``.
+
+    """
+    G1, H1 = zoh(A, B, dt / substeps)
+    r = A.shape[0]
+    Phi = np.empty((substeps, r, r))
+    Gamma = np.empty((substeps, r))
+    Phi[0], Gamma[0] = G1, H1
+    for j in range(1, substeps):
+        Phi[j] = G1 @ Phi[j - 1]
+        Gamma[j] = G1 @ Gamma[j - 1] + H1
+    return Phi, Gamma
+
+
+def sensitivity_system(A: np.ndarray, B: np.ndarray,
+                       derivatives: Sequence[tuple[np.ndarray, np.ndarray]]
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Append sensitivity states to a state space model (Eq. 15).
+
+    For each parameter p_i with ``(dA/dp_i, dB/dp_i)`` the sensitivity
+    ``s_i = dx/dp_i`` obeys ``s_i' = dA/dp_i x + A s_i + dB/dp_i u``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+        System matrix at the nominal parameters.
+    B : ndarray, shape (r,)
+        Input vector.
+    derivatives : sequence of (ndarray (r, r), ndarray (r,))
+        ``(dA/dp_i, dB/dp_i)`` per parameter.
+
+    Returns
+    -------
+    A_aug : ndarray, shape (r (1 + p), r (1 + p))
+        State order ``[x, s_1, ..., s_p]``.
+    B_aug : ndarray, shape (r (1 + p),)
+
+    """
+    r = A.shape[0]
+    p = len(derivatives)
+    A_aug = np.zeros((r * (1 + p), r * (1 + p)))
+    B_aug = np.zeros(r * (1 + p))
+    A_aug[:r, :r] = A
+    B_aug[:r] = B
+    for i, (dA, dB) in enumerate(derivatives, start=1):
+        rows = slice(i * r, (i + 1) * r)
+        A_aug[rows, :r] = dA
+        A_aug[rows, rows] = A
+        B_aug[rows] = dB
+    return A_aug, B_aug
+
+
+def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
+                     x0: np.ndarray) -> np.ndarray:
+    """
+    States at the samples of a ZOH input.
+
+    Parameters
+    ----------
+    G : ndarray, shape (r, r)
+        Discrete transition matrix.
+    H : ndarray, shape (r,)
+        Discrete input vector.
+    u : ndarray, shape (N,)
+        Input held over each interval.
+    x0 : ndarray, shape (r,)
+        Initial state.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, r)
+        ``x_0 ... x_N``.
+
+    """
+    N = u.shape[0]
+    X = np.empty((N + 1, x0.shape[0]))
+    X[0] = x0
+    drive = np.outer(u, H)
+    for k in range(N):
+        X[k + 1] = G @ X[k] + drive[k]
+    return X

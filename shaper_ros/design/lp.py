@@ -1,0 +1,398 @@
+"""
+Linear programs you can inspect, and their solution by HiGHS.
+
+:class:`LinearProgram` holds ``min c^T z`` subject to ``row_lower <= A z <=
+row_upper`` and ``col_lower <= z <= col_upper`` with named blocks of
+columns and rows.  :func:`solve_lp` solves it with HiGHS (``highspy``),
+checks the primal residuals of the answer, and never reports solver trouble
+as infeasibility: a claimed infeasibility is confirmed by a second
+algorithm, and an answer that does not satisfy its constraints is retried
+and finally reported as ``numerical_error``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import os
+import sys
+import threading
+import time
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+INF = np.inf
+
+# Primal residual accepted on an answer, relative to (1 + |bound|).
+RESIDUAL_TOL = 1e-6
+
+_banner_lock = threading.Lock()
+_banner_done = False
+
+
+@dataclass(frozen=True, eq=False)
+class LinearProgram:
+    """
+    ``min cost . z`` s.t. row and column bounds.
+
+    Attributes
+    ----------
+    cost : ndarray, shape (nv,)
+    matrix : scipy.sparse.csc_matrix, shape (nr, nv)
+    row_lower, row_upper : ndarray, shape (nr,)
+    col_lower, col_upper : ndarray, shape (nv,)
+    columns : dict of str to slice
+        Named blocks of variables (``u``, ``state[0]``, ``gamma`` ...).
+    rows : dict of str to slice
+        Named blocks of constraints (``dynamics[0]``, ``output[0]`` ...).
+
+    """
+
+    cost: np.ndarray
+    matrix: sp.csc_matrix
+    row_lower: np.ndarray
+    row_upper: np.ndarray
+    col_lower: np.ndarray
+    col_upper: np.ndarray
+    columns: Mapping[str, slice] = field(default_factory=dict)
+    rows: Mapping[str, slice] = field(default_factory=dict)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Return (number of rows, number of variables)."""
+        return self.matrix.shape
+
+    def summary(self) -> str:
+        """One line: sizes and blocks."""
+        nr, nv = self.shape
+        blocks = ', '.join(f'{k}:{s.stop - s.start}'
+                           for k, s in self.columns.items())
+        return (f'LP {nr} rows x {nv} columns, {self.matrix.nnz} nonzeros '
+                f'({blocks})')
+
+    def to_linprog(self) -> dict[str, Any]:
+        """
+        Return keyword arguments for ``scipy.optimize.linprog``.
+
+        For an independent solve when inspecting an LP; two-sided rows are
+        split into two one-sided ones.
+        """
+        A = self.matrix.tocsr()
+        eq = np.isfinite(self.row_lower) & (self.row_lower == self.row_upper)
+        up = ~eq & np.isfinite(self.row_upper)
+        lo = ~eq & np.isfinite(self.row_lower)
+        A_ub = sp.vstack([A[up], -A[lo]]).tocsr()
+        b_ub = np.concatenate([self.row_upper[up], -self.row_lower[lo]])
+        bounds = np.column_stack([
+            np.where(np.isfinite(self.col_lower), self.col_lower, -INF),
+            np.where(np.isfinite(self.col_upper), self.col_upper, INF)])
+        return {'c': self.cost, 'A_ub': A_ub, 'b_ub': b_ub, 'A_eq': A[eq],
+                'b_eq': self.row_lower[eq], 'bounds': bounds,
+                'method': 'highs'}
+
+    def violation(self, z: np.ndarray) -> float:
+        """Return the largest bound violation of ``z``, relative to (1 + |bound|)."""
+        act = self.matrix @ z
+        worst = 0.0
+        for value, lower, upper in ((act, self.row_lower, self.row_upper),
+                                    (z, self.col_lower, self.col_upper)):
+            for bound, over in ((lower, lower - value),
+                                (upper, value - upper)):
+                fin = np.isfinite(bound)
+                if fin.any():
+                    rel = over[fin] / (1 + np.abs(bound[fin]))
+                    worst = max(worst, float(rel.max()))
+        return worst
+
+
+class LPBuilder:
+    """Accumulates columns and sparse rows into a :class:`LinearProgram`."""
+
+    def __init__(self) -> None:
+        self._nv = 0
+        self._nr = 0
+        self._cost: list[np.ndarray] = []
+        self._clo: list[np.ndarray] = []
+        self._cup: list[np.ndarray] = []
+        self._rlo: list[np.ndarray] = []
+        self._rup: list[np.ndarray] = []
+        self._i: list[np.ndarray] = []
+        self._j: list[np.ndarray] = []
+        self._v: list[np.ndarray] = []
+        self.columns: dict[str, slice] = {}
+        self.rows: dict[str, slice] = {}
+
+    def add_columns(self, name: str, count: int, lower=-INF, upper=INF,
+                    cost=0.0) -> slice:
+        """Add ``count`` variables; return their slice."""
+        block = slice(self._nv, self._nv + count)
+        self._nv += count
+        self._clo.append(np.broadcast_to(np.asarray(lower, float),
+                                         (count,)).copy())
+        self._cup.append(np.broadcast_to(np.asarray(upper, float),
+                                         (count,)).copy())
+        self._cost.append(np.broadcast_to(np.asarray(cost, float),
+                                          (count,)).copy())
+        self.columns[name] = block
+        return block
+
+    def add_rows(self, name: str, count: int, i, j, v, lower, upper
+                 ) -> slice:
+        """Add ``count`` rows from triplets with row indices 0..count-1."""
+        block = slice(self._nr, self._nr + count)
+        i = np.asarray(i, dtype=np.int64).ravel()
+        self._i.append(i + self._nr)
+        self._j.append(np.asarray(j, dtype=np.int64).ravel())
+        self._v.append(np.asarray(v, dtype=float).ravel())
+        self._rlo.append(np.broadcast_to(np.asarray(lower, float),
+                                         (count,)).copy())
+        self._rup.append(np.broadcast_to(np.asarray(upper, float),
+                                         (count,)).copy())
+        self._nr += count
+        self.rows[name] = block
+        return block
+
+    def build(self) -> LinearProgram:
+        """Assemble the LP (duplicate triplets are summed)."""
+        i = np.concatenate(self._i) if self._i else np.zeros(0, int)
+        j = np.concatenate(self._j) if self._j else np.zeros(0, int)
+        v = np.concatenate(self._v) if self._v else np.zeros(0)
+        keep = v != 0
+        A = sp.csc_matrix((v[keep], (i[keep], j[keep])),
+                          shape=(self._nr, self._nv))
+        A.sum_duplicates()
+        return LinearProgram(
+            cost=np.concatenate(self._cost), matrix=A,
+            row_lower=np.concatenate(self._rlo) if self._rlo
+            else np.zeros(0),
+            row_upper=np.concatenate(self._rup) if self._rup
+            else np.zeros(0),
+            col_lower=np.concatenate(self._clo),
+            col_upper=np.concatenate(self._cup),
+            columns=dict(self.columns), rows=dict(self.rows))
+
+
+@dataclass(frozen=True, eq=False)
+class LPSolution:
+    """
+    The outcome of one LP solve.
+
+    Attributes
+    ----------
+    status : str
+        ``optimal``, ``infeasible``, ``unbounded``, ``time_limit`` or
+        ``numerical_error``.
+    message : str
+        What happened, in words (attempts and their outcomes).
+    x : ndarray or None
+        Primal solution (None unless optimal).
+    objective : float
+    row_duals : ndarray or None
+    iterations : int
+        Simplex plus interior-point iterations over all attempts.
+    seconds : float
+        Wall time over all attempts.
+    algorithm : str
+        Algorithm of the accepted answer.
+    residual : float
+        Largest relative primal violation of the accepted answer.
+    basis : object or None
+        HiGHS basis of a vertex answer, usable as a warm start.
+
+    """
+
+    status: str
+    message: str
+    x: np.ndarray | None = None
+    objective: float = float('nan')
+    row_duals: np.ndarray | None = None
+    iterations: int = 0
+    seconds: float = 0.0
+    algorithm: str = ''
+    residual: float = float('nan')
+    basis: Any = None
+
+    @property
+    def ok(self) -> bool:
+        """Return True for an optimal, checked answer."""
+        return self.status == 'optimal'
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """
+    HiGHS settings for :func:`solve_lp`.
+
+    Attributes
+    ----------
+    algorithm : str
+        ``auto`` (interior point, then dual simplex), ``ipm`` or
+        ``simplex`` for cold solves.
+    time_limit : float
+        Seconds per attempt.
+    crossover : bool
+        Run crossover after the interior point (gives a vertex and a basis
+        for warm starts, costs time).
+
+    """
+
+    algorithm: str = 'auto'
+    time_limit: float = 120.0
+    crossover: bool = False
+
+
+def _new_highs():
+    """
+    Return a silent Highs instance.
+
+    The first instance of a process prints a banner on stdout, which would
+    corrupt ``--json`` output, so stdout goes to /dev/null meanwhile.
+    """
+    import highspy
+    global _banner_done
+    with _banner_lock:
+        if not _banner_done:
+            sys.stdout.flush()
+            saved = os.dup(1)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            try:
+                os.dup2(devnull, 1)
+                h = highspy.Highs()
+            finally:
+                os.dup2(saved, 1)
+                os.close(saved)
+                os.close(devnull)
+            _banner_done = True
+        else:
+            h = highspy.Highs()
+    h.setOptionValue('output_flag', False)
+    return h
+
+
+def _attempts(options: SolverOptions, warm: bool) -> list[str]:
+    order = {'auto': ['ipm', 'simplex'], 'ipm': ['ipm', 'simplex'],
+             'simplex': ['simplex', 'ipm']}[options.algorithm]
+    return (['warm'] if warm else []) + order
+
+
+def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
+             warm_basis: Any = None) -> LPSolution:
+    """
+    Solve ``lp`` with HiGHS, checking the answer.
+
+    Parameters
+    ----------
+    lp : LinearProgram
+        The problem.
+    options : SolverOptions
+        Algorithm, time limit, crossover.
+    warm_basis : HiGHS basis, optional
+        A basis of an LP of the same shape (e.g. the same design at a nearby
+        final time): tried first with the dual simplex.
+
+    Returns
+    -------
+    LPSolution
+        ``optimal`` answers have residual <= RESIDUAL_TOL.  ``infeasible``
+        is returned only when two algorithms agree.
+
+    """
+    import highspy
+    t0 = time.perf_counter()
+    notes: list[str] = []
+    iterations = 0
+    infeasible_votes = 0
+    attempts = _attempts(options, warm_basis is not None)
+    for attempt in attempts:
+        h = _new_highs()
+        h.setOptionValue('time_limit', float(options.time_limit))
+        if attempt == 'ipm':
+            h.setOptionValue('solver', 'ipm')
+            h.setOptionValue('run_crossover',
+                             'on' if options.crossover else 'off')
+        else:
+            h.setOptionValue('solver', 'simplex')
+        model = highspy.HighsLp()
+        nr, nv = lp.shape
+        model.num_col_ = nv
+        model.num_row_ = nr
+        model.col_cost_ = lp.cost
+        model.col_lower_ = lp.col_lower
+        model.col_upper_ = lp.col_upper
+        model.row_lower_ = lp.row_lower
+        model.row_upper_ = lp.row_upper
+        model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        model.a_matrix_.start_ = lp.matrix.indptr
+        model.a_matrix_.index_ = lp.matrix.indices
+        model.a_matrix_.value_ = lp.matrix.data
+        h.passModel(model)
+        if attempt == 'warm':
+            if h.setBasis(warm_basis) != highspy.HighsStatus.kOk:
+                notes.append('warm basis rejected')
+                continue
+        h.run()
+        info = h.getInfo()
+        iterations += max(0, info.simplex_iteration_count) + max(
+            0, info.ipm_iteration_count)
+        status = h.getModelStatus()
+        name = h.modelStatusToString(status)
+        MS = highspy.HighsModelStatus
+        if status == MS.kOptimal:
+            sol = h.getSolution()
+            x = np.array(sol.col_value)
+            residual = lp.violation(x)
+            if residual <= RESIDUAL_TOL:
+                basis = None
+                if h.getBasis().valid:
+                    basis = h.getBasis()
+                duals = np.array(sol.row_dual) if sol.dual_valid else None
+                notes.append(f'{attempt}: optimal')
+                return LPSolution(
+                    status='optimal', message='; '.join(notes), x=x,
+                    objective=float(info.objective_function_value),
+                    row_duals=duals, iterations=iterations,
+                    seconds=time.perf_counter() - t0, algorithm=attempt,
+                    residual=residual, basis=basis)
+            notes.append(f'{attempt}: optimal but residual {residual:.1e}')
+        elif status in (MS.kInfeasible,):
+            infeasible_votes += 1
+            notes.append(f'{attempt}: infeasible')
+            # a warm start's verdict is confirmed cold; two cold agree
+            if infeasible_votes >= 2 and attempt != 'warm':
+                return LPSolution(
+                    status='infeasible', message='; '.join(notes),
+                    iterations=iterations, seconds=time.perf_counter() - t0,
+                    algorithm=attempt)
+        elif status == MS.kTimeLimit:
+            notes.append(f'{attempt}: time limit {options.time_limit:g} s')
+            if attempt != 'warm':
+                return LPSolution(
+                    status='time_limit', message='; '.join(notes),
+                    iterations=iterations, seconds=time.perf_counter() - t0,
+                    algorithm=attempt)
+        elif status in (MS.kUnbounded,):
+            notes.append(f'{attempt}: unbounded')
+            return LPSolution(status='unbounded', message='; '.join(notes),
+                              iterations=iterations,
+                              seconds=time.perf_counter() - t0,
+                              algorithm=attempt)
+        else:
+            notes.append(f'{attempt}: {name}')
+    if infeasible_votes and infeasible_votes == sum(
+            1 for n in notes if not n.startswith('warm basis')):
+        # every attempt that answered said infeasible
+        return LPSolution(status='infeasible', message='; '.join(notes),
+                          iterations=iterations,
+                          seconds=time.perf_counter() - t0)
+    return LPSolution(status='numerical_error',
+                      message='solver trouble: ' + '; '.join(notes),
+                      iterations=iterations,
+                      seconds=time.perf_counter() - t0)
+
+
+def stack_solutions(solutions: Sequence[LPSolution]) -> dict[str, float]:
+    """Totals of a sequence of solves: count, iterations, seconds."""
+    return {'lp_solves': len(solutions),
+            'iterations': int(sum(s.iterations for s in solutions)),
+            'seconds': float(sum(s.seconds for s in solutions))}

@@ -1,0 +1,498 @@
+"""
+Design specifications: YAML or plain data validated into frozen dataclasses.
+
+A spec (see the README's "Design spec reference") has the sections
+``plant``, ``move``, ``input_limit``, ``constraints``, ``design``,
+``uncertainty`` and optionally ``name`` and ``evaluation``.  Every check
+raises :class:`SpecError` naming the key, the expectation and the value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .errors import SpecError
+from .plant import _number, Plant
+
+METHODS = ('time_optimal', 'robust', 'minimax')
+SOLVERS = ('auto', 'simplex', 'ipm')
+
+_TOP_KEYS = {'name', 'plant', 'move', 'input_limit', 'constraints', 'design',
+             'uncertainty', 'evaluation'}
+_CHAIN_KEYS = {'masses', 'springs', 'dampers', 'force_on'}
+_MATRIX_KEYS = {'M', 'K', 'C', 'D'}
+_DESIGN_KEYS = {'method', 'intervals', 'final_time', 'energy_tolerance',
+                'pseudo_spring', 'polygon_sides', 'time_tolerance',
+                'oversample', 'postprocess', 'solver', 'time_limit'}
+
+
+@dataclass(frozen=True, eq=False)
+class OutputLimit:
+    """
+    A limit ``lower <= row . x <= upper`` on a linear output of the state.
+
+    Attributes
+    ----------
+    name : str
+        Label used in reports (``deflection``).
+    row : ndarray, shape (2n,)
+        Output row L over the state [positions, velocities].
+    lower, upper : float
+        Limits in output units (m or m/s).
+    objective : bool
+        For minimax: minimize the worst-case of this output.
+
+    """
+
+    name: str
+    row: np.ndarray
+    lower: float
+    upper: float
+    objective: bool = True
+
+    @property
+    def bound(self) -> float:
+        """Largest magnitude allowed, max(|lower|, |upper|)."""
+        return max(abs(self.lower), abs(self.upper))
+
+
+@dataclass(frozen=True, eq=False)
+class Move:
+    """
+    A rest-to-rest move of all masses.
+
+    Attributes
+    ----------
+    start, end : ndarray, shape (n,)
+        Rest positions before and after (m).
+
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+
+    def state(self, which: str) -> np.ndarray:
+        """Full state [positions, zero velocities] of ``start`` or ``end``."""
+        q = self.start if which == 'start' else self.end
+        return np.concatenate([q, np.zeros_like(q)])
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """
+    An uncertain parameter and its sampled range.
+
+    Attributes
+    ----------
+    parameter : str
+        Plant parameter name (``k1``).
+    low, high : float
+        Range of the parameter value (its own units).
+    samples : int
+        Number of evenly spaced samples used by the minimax design.
+
+    """
+
+    parameter: str
+    low: float
+    high: float
+    samples: int = 5
+
+    def grid(self, count: int | None = None) -> np.ndarray:
+        """Evenly spaced values over [low, high]."""
+        return np.linspace(self.low, self.high, count or self.samples)
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """
+    How to design: method and numerics.
+
+    Attributes
+    ----------
+    method : str
+        ``time_optimal``, ``robust`` or ``minimax``.
+    intervals : int
+        Number N of zero-order-hold intervals.
+    final_time : float or None
+        Maneuver duration N Ts (s); required for minimax, ignored otherwise.
+    energy_tolerance : float
+        Minimax: bound eps on the square root of each mode's residual
+        energy, sqrt(J).
+    pseudo_spring : float
+        Minimax: pseudo-spring kp of the rigid-body modes (1/s^2 on
+        mass-normalized coordinates).
+    polygon_sides : int
+        Sides of the polygon inscribed in each mode's energy circle (4 is
+        the paper's).
+    time_tolerance : float
+        Relative width of the final-time bracket of the tf search.
+    oversample : int
+        Output limits are imposed at this many points per interval
+        (1: at the samples, as in the paper).
+    postprocess : bool
+        Replace chattering on active limits by the holding input.
+    solver : str
+        ``auto``, ``simplex`` or ``ipm`` (HiGHS algorithm for cold solves).
+    time_limit : float
+        Wall-clock limit per LP solve (s).
+
+    """
+
+    method: str = 'time_optimal'
+    intervals: int = 500
+    final_time: float | None = None
+    energy_tolerance: float = 0.03
+    pseudo_spring: float = 0.7
+    polygon_sides: int = 4
+    time_tolerance: float = 2e-5
+    oversample: int = 1
+    postprocess: bool = True
+    solver: str = 'auto'
+    time_limit: float = 120.0
+
+
+@dataclass(frozen=True, eq=False)
+class DesignSpec:
+    """
+    A validated design specification.
+
+    Attributes
+    ----------
+    plant : Plant
+    move : Move
+    input_limit : float
+        Force limit u_max (N): |u| <= u_max.
+    constraints : tuple of OutputLimit
+    design : DesignOptions
+    uncertainty : tuple of Uncertainty
+    name : str
+    sweep_points : int
+        Points of the parameter sweeps in evaluation and reports.
+    source : dict
+        The normalized plain-data form (round-trips through spec_from_dict).
+
+    """
+
+    plant: Plant
+    move: Move
+    input_limit: float
+    constraints: tuple[OutputLimit, ...]
+    design: DesignOptions
+    uncertainty: tuple[Uncertainty, ...] = ()
+    name: str = 'design'
+    sweep_points: int = 61
+    source: dict = field(default_factory=dict)
+
+    def with_design(self, **changes: Any) -> 'DesignSpec':
+        """Return a copy with some design options changed (re-validated)."""
+        data = dict(self.source)
+        data['design'] = {**data.get('design', {}), **changes}
+        return spec_from_dict(data)
+
+    def to_dict(self) -> dict:
+        """Return the normalized plain-data form of the spec."""
+        return _plain(self.source)
+
+
+def load_spec(path: str | Path) -> DesignSpec:
+    """
+    Read and validate a YAML design spec file.
+
+    Raises
+    ------
+    SpecError
+        If the file is not valid YAML or the spec is malformed.
+
+    """
+    import yaml
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SpecError('file', 'a readable YAML file', str(path),
+                        detail=exc.strerror) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise SpecError('file', 'valid YAML', str(path),
+                        detail=str(exc).splitlines()[0]) from None
+    data = {} if data is None else data
+    if isinstance(data, Mapping) and 'name' not in data:
+        data = {**data, 'name': path.stem}
+    return spec_from_dict(data)
+
+
+def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
+    """Validate plain data (as parsed from YAML) into a DesignSpec."""
+    if not isinstance(data, Mapping):
+        raise SpecError('spec', 'a mapping with plant, move, ...', data)
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise SpecError('spec', f'only the keys {sorted(_TOP_KEYS)}', unknown)
+    for key in ('plant', 'move', 'input_limit'):
+        if key not in data:
+            raise SpecError(key, 'a value (required key)', None)
+    plant = _plant(data['plant'])
+    move = _move(data['move'], plant)
+    u_max = _number('input_limit', data['input_limit'], positive=True)
+    constraints = _constraints(data.get('constraints', []), plant)
+    uncertainty = _uncertainty(data.get('uncertainty'), plant)
+    design = _design(data.get('design', {}), plant, uncertainty)
+    evaluation = data.get('evaluation') or {}
+    if not isinstance(evaluation, Mapping) or set(evaluation) - {
+            'sweep_points'}:
+        raise SpecError('evaluation', 'a mapping with sweep_points',
+                        evaluation)
+    sweep_points = _integer('evaluation.sweep_points',
+                            evaluation.get('sweep_points', 61), 2)
+    name = data.get('name', 'design')
+    if not isinstance(name, str) or not name:
+        raise SpecError('name', 'a non-empty string', name)
+    source = _normalized(data)
+    return DesignSpec(plant=plant, move=move, input_limit=u_max,
+                      constraints=constraints, design=design,
+                      uncertainty=uncertainty, name=name,
+                      sweep_points=sweep_points, source=source)
+
+
+# -- sections -----------------------------------------------------------------
+def _plant(data: Any) -> Plant:
+    if not isinstance(data, Mapping):
+        raise SpecError('plant', 'a mapping {masses, springs, dampers, '
+                        'force_on} or {M, K, C, D}', data)
+    keys = set(data)
+    if keys & _CHAIN_KEYS and keys & _MATRIX_KEYS:
+        raise SpecError('plant', 'either chain keys (masses, springs, '
+                        'dampers, force_on) or matrix keys (M, K, C, D), '
+                        'not both', sorted(keys))
+    if keys & _MATRIX_KEYS:
+        unknown = sorted(keys - _MATRIX_KEYS)
+        if unknown:
+            raise SpecError('plant', f'only the keys {sorted(_MATRIX_KEYS)}',
+                            unknown)
+        for key in ('M', 'K'):
+            if key not in data:
+                raise SpecError(f'plant.{key}', 'a matrix (required key)',
+                                None)
+        return Plant.from_matrices(data['M'], data['K'], data.get('C'),
+                                   data.get('D'))
+    unknown = sorted(keys - _CHAIN_KEYS)
+    if unknown:
+        raise SpecError('plant', f'only the keys {sorted(_CHAIN_KEYS)}',
+                        unknown)
+    if 'masses' not in data:
+        raise SpecError('plant.masses', 'a list of masses (required key)',
+                        None)
+    for key in ('springs', 'dampers'):
+        value = data.get(key, [])
+        if value is not None and not isinstance(value, (list, tuple)):
+            raise SpecError(f'plant.{key}', 'a list', value)
+    return Plant.chain(data['masses'], data.get('springs') or [],
+                       data.get('dampers') or [], data.get('force_on', 1))
+
+
+def _vector(key: str, value: Any, n: int) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise SpecError(key, f'a list of {n} numbers', value)
+    return np.array([_number(f'{key}[{i}]', v) for i, v in enumerate(value)])
+
+
+def _move(data: Any, plant: Plant) -> Move:
+    if not isinstance(data, Mapping) or set(data) != {'from', 'to'}:
+        raise SpecError('move', 'a mapping {from: [...], to: [...]}', data)
+    n = plant.n
+    start = _vector('move.from', data['from'], n)
+    end = _vector('move.to', data['to'], n)
+    for key, q in (('move.from', start), ('move.to', end)):
+        if not plant.is_rest(q):
+            raise SpecError(key, 'a rest position (K q = 0 for every '
+                            'parameter value: springs unstretched)',
+                            q.tolist())
+    if np.allclose(start, end):
+        raise SpecError('move.to', 'a position different from move.from',
+                        end.tolist())
+    return Move(start=start, end=end)
+
+
+def _constraints(data: Any, plant: Plant) -> tuple[OutputLimit, ...]:
+    if data is None:
+        return ()
+    if not isinstance(data, (list, tuple)):
+        raise SpecError('constraints', 'a list of {output, limit}', data)
+    out = []
+    r = plant.state_dim
+    for i, item in enumerate(data):
+        key = f'constraints[{i}]'
+        if not isinstance(item, Mapping):
+            raise SpecError(key, 'a mapping {output, limit}', item)
+        unknown = sorted(set(item) - {'output', 'limit', 'name', 'objective'})
+        if unknown:
+            raise SpecError(key, 'keys among output, limit, name, objective',
+                            unknown)
+        if 'output' not in item or 'limit' not in item:
+            raise SpecError(key, 'both output and limit', sorted(item))
+        row = _vector(f'{key}.output', item['output'], r)
+        if not np.any(row):
+            raise SpecError(f'{key}.output', 'a nonzero row over the '
+                            f'{r} states (positions then velocities)',
+                            row.tolist())
+        limit = item['limit']
+        if isinstance(limit, (list, tuple)):
+            if len(limit) != 2:
+                raise SpecError(f'{key}.limit', 'a number or [lower, upper]',
+                                limit)
+            lower = _number(f'{key}.limit[0]', limit[0])
+            upper = _number(f'{key}.limit[1]', limit[1])
+            if not lower < upper:
+                raise SpecError(f'{key}.limit', 'lower < upper', limit)
+        else:
+            upper = _number(f'{key}.limit', limit, positive=True)
+            lower = -upper
+        objective = item.get('objective', True)
+        if not isinstance(objective, bool):
+            raise SpecError(f'{key}.objective', 'true or false', objective)
+        name = item.get('name', f'output{i + 1}')
+        if not isinstance(name, str) or not name:
+            raise SpecError(f'{key}.name', 'a non-empty string', name)
+        out.append(OutputLimit(name=name, row=row, lower=lower, upper=upper,
+                               objective=objective))
+    names = [c.name for c in out]
+    dup = sorted({x for x in names if names.count(x) > 1})
+    if dup:
+        raise SpecError('constraints', 'unique names', dup)
+    return tuple(out)
+
+
+def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
+    if data is None:
+        return ()
+    items = [data] if isinstance(data, Mapping) else data
+    if not isinstance(items, (list, tuple)):
+        raise SpecError('uncertainty', 'a mapping {parameter, low, high, '
+                        'samples} or a list of them', data)
+    out = []
+    for i, item in enumerate(items):
+        key = 'uncertainty' if isinstance(data, Mapping) \
+            else f'uncertainty[{i}]'
+        if not isinstance(item, Mapping):
+            raise SpecError(key, 'a mapping {parameter, low, high, samples}',
+                            item)
+        unknown = sorted(set(item) - {'parameter', 'low', 'high', 'samples'})
+        if unknown:
+            raise SpecError(key, 'keys among parameter, low, high, samples',
+                            unknown)
+        name = item.get('parameter')
+        if name not in plant.parameter_names:
+            raise SpecError(f'{key}.parameter',
+                            f'one of {list(plant.parameter_names)}', name)
+        low = _number(f'{key}.low', item.get('low'), minimum=0.0)
+        high = _number(f'{key}.high', item.get('high'), minimum=0.0)
+        if not low < high:
+            raise SpecError(f'{key}.high', f'a value above low ({low:g})',
+                            high)
+        nominal = plant.parameter(name).nominal
+        if not low <= nominal <= high:
+            raise SpecError(f'{key}', f'a range containing the nominal '
+                            f'{name} = {nominal:g}', [low, high])
+        samples = _integer(f'{key}.samples', item.get('samples', 5), 1)
+        out.append(Uncertainty(name, low, high, samples))
+    names = [u.parameter for u in out]
+    if len(set(names)) != len(names):
+        raise SpecError('uncertainty', 'each parameter once', names)
+    return tuple(out)
+
+
+def _integer(key: str, value: Any, minimum: int,
+             maximum: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise SpecError(key, 'an integer', value)
+    if value < minimum or (maximum is not None and value > maximum):
+        bound = f'>= {minimum}' if maximum is None \
+            else f'in {minimum}..{maximum}'
+        raise SpecError(key, f'an integer {bound}', value)
+    return int(value)
+
+
+def _design(data: Any, plant: Plant,
+            uncertainty: Sequence[Uncertainty]) -> DesignOptions:
+    if not isinstance(data, Mapping):
+        raise SpecError('design', 'a mapping {method, intervals, ...}', data)
+    unknown = sorted(set(data) - _DESIGN_KEYS)
+    if unknown:
+        raise SpecError('design', f'keys among {sorted(_DESIGN_KEYS)}',
+                        unknown)
+    d = DesignOptions()
+    method = data.get('method', d.method)
+    if method not in METHODS:
+        raise SpecError('design.method', ' | '.join(METHODS), method)
+    intervals = _integer('design.intervals', data.get('intervals',
+                                                      d.intervals), 10,
+                         200000)
+    final_time = data.get('final_time')
+    if final_time is not None:
+        final_time = _number('design.final_time', final_time, positive=True)
+    if method == 'minimax' and final_time is None:
+        raise SpecError('design.final_time', 'a positive duration in s '
+                        '(required by the minimax design)', None)
+    if method in ('robust', 'minimax') and not uncertainty:
+        raise SpecError('uncertainty', 'an uncertain parameter (required by '
+                        f'the {method} design)', None)
+    solver = data.get('solver', d.solver)
+    if solver not in SOLVERS:
+        raise SpecError('design.solver', ' | '.join(SOLVERS), solver)
+    postprocess = data.get('postprocess', d.postprocess)
+    if not isinstance(postprocess, bool):
+        raise SpecError('design.postprocess', 'true or false', postprocess)
+    tol = _number('design.time_tolerance',
+                  data.get('time_tolerance', d.time_tolerance), positive=True)
+    if tol > 0.01:
+        raise SpecError('design.time_tolerance', 'a relative tolerance '
+                        '<= 0.01', tol)
+    return DesignOptions(
+        method=method, intervals=intervals, final_time=final_time,
+        energy_tolerance=_number('design.energy_tolerance',
+                                 data.get('energy_tolerance',
+                                          d.energy_tolerance), positive=True),
+        pseudo_spring=_number('design.pseudo_spring',
+                              data.get('pseudo_spring', d.pseudo_spring),
+                              positive=True),
+        polygon_sides=_integer('design.polygon_sides',
+                               data.get('polygon_sides', d.polygon_sides),
+                               3, 64),
+        time_tolerance=tol,
+        oversample=_integer('design.oversample',
+                            data.get('oversample', d.oversample), 1, 64),
+        postprocess=postprocess, solver=solver,
+        time_limit=_number('design.time_limit',
+                           data.get('time_limit', d.time_limit),
+                           positive=True))
+
+
+# -- normalized plain data ------------------------------------------------------
+def _normalized(data: Mapping[str, Any]) -> dict:
+    out = _plain(dict(data))
+    out.setdefault('name', 'design')
+    out.setdefault('constraints', [])
+    out.setdefault('design', {})
+    return out
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+__all__ = ['DesignSpec', 'DesignOptions', 'Move', 'OutputLimit',
+           'Uncertainty', 'load_spec', 'spec_from_dict', 'METHODS', 'SOLVERS']
