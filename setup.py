@@ -45,6 +45,7 @@ setup(
             'shaper-design = shaper_ros.cli.design:main',
             'shaper-reproduce = shaper_ros.cli.reproduce:main',
             'shaper-bench = shaper_ros.cli.bench:main',
+            'shaper-demo = shaper_ros.cli.demo:main',
         ],
     },
 )

@@ -453,12 +453,13 @@ def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
             a_per_z = co.length * omega / np.sqrt(2)
         b_per_z = co.length * omega / np.sqrt(2)
         for ph in phi:
-            # cos(ph) a + sin(ph) b <= eps cos(pi/sides), scaled by 1/eps
-            ca = np.cos(ph) * a_per_z / eps
-            cb = np.sin(ph) * b_per_z / eps
+            # cos(ph) a + sin(ph) b <= eps cos(pi/sides), in sqrt(J): the
+            # coefficients stay of order one whatever eps is
+            ca = np.cos(ph) * a_per_z
+            cb = np.sin(ph) * b_per_z
             ri += [row, row]
             ci += [end + n + mode, end + mode]
             vi += [ca, cb]
-            upper.append(np.cos(np.pi / sides) + cb * target[mode])
+            upper.append(eps * np.cos(np.pi / sides) + cb * target[mode])
             row += 1
     b.add_rows(f'energy[{name}]', row, ri, ci, vi, -INF, np.array(upper))

@@ -271,9 +271,11 @@ def _new_highs():
 
 
 def _attempts(options: SolverOptions, warm: bool) -> list[str]:
+    # the last resort, the dual simplex without presolve, is slow but has
+    # proved infeasibility where the presolved simplex lost its way
     order = {'auto': ['ipm', 'simplex'], 'ipm': ['ipm', 'simplex'],
              'simplex': ['simplex', 'ipm']}[options.algorithm]
-    return (['warm'] if warm else []) + order
+    return (['warm'] if warm else []) + order + ['simplex-nopresolve']
 
 
 def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
@@ -313,6 +315,8 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
                              'on' if options.crossover else 'off')
         else:
             h.setOptionValue('solver', 'simplex')
+        if attempt == 'simplex-nopresolve':
+            h.setOptionValue('presolve', 'off')
         model = highspy.HighsLp()
         nr, nv = lp.shape
         model.num_col_ = nv
@@ -379,12 +383,6 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
                               algorithm=attempt)
         else:
             notes.append(f'{attempt}: {name}')
-    if infeasible_votes and infeasible_votes == sum(
-            1 for n in notes if not n.startswith('warm basis')):
-        # every attempt that answered said infeasible
-        return LPSolution(status='infeasible', message='; '.join(notes),
-                          iterations=iterations,
-                          seconds=time.perf_counter() - t0)
     return LPSolution(status='numerical_error',
                       message='solver trouble: ' + '; '.join(notes),
                       iterations=iterations,

@@ -1,0 +1,1 @@
+"""Command-line tools of shaper_ros (offline; no ROS needed)."""

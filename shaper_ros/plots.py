@@ -1,0 +1,235 @@
+"""Plots of designs and sweeps (matplotlib, imported lazily, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .design.evaluate import simulate, Sweep
+from .design.force_profile import Profile
+from .design.spec import DesignSpec
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _response(spec: DesignSpec, profile: Profile,
+              values: Mapping[str, float] | None = None,
+              tail: float = 0.0):
+    return simulate(spec.plant, profile, values, spec.move.state('start'),
+                    substeps=8, tail=tail)
+
+
+def _force_axes(ax, profiles: Sequence[tuple[str, Profile]],
+                u_max: float) -> None:
+    for label, p in profiles:
+        t = np.r_[p.times, p.final_time]
+        ax.step(t, np.r_[p.values, 0.0], where='post', label=label, lw=1)
+    ax.axhline(u_max, color='0.6', ls=':', lw=0.8)
+    ax.axhline(-u_max, color='0.6', ls=':', lw=0.8)
+    ax.set_ylabel('force u (N)')
+    if len(profiles) > 1:
+        ax.legend(loc='best', fontsize=8)
+    ax.grid(alpha=0.3)
+
+
+def plot_design(result, path: str | Path, tail: float | None = None) -> Path:
+    """
+    Plot a design: force, positions, constrained outputs, energy.
+
+    Parameters
+    ----------
+    result : DesignResult
+        A successful design.
+    path : str or Path
+        PNG file to write.
+    tail : float, optional
+        Seconds shown after the move (default: 15 % of tf).
+
+    Returns
+    -------
+    Path
+
+    """
+    plt = _pyplot()
+    spec = result.spec
+    tf = result.final_time
+    tail = 0.15 * tf if tail is None else tail
+    profiles = [('delivered', result.profile)]
+    if result.raw_profile is not result.profile:
+        profiles.insert(0, ('LP (before post-processing)',
+                            result.raw_profile))
+    traj = _response(spec, result.profile, tail=tail)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    _force_axes(axes[0], profiles, spec.input_limit)
+    axes[0].set_title(f'{spec.name}: {result.method}, tf = {tf:.4f} s '
+                      f'(N = {result.intervals})')
+    n = spec.plant.n
+    for i in range(n):
+        axes[1].plot(traj.time, traj.state[:, i], label=f'x{i + 1}')
+    axes[1].set_ylabel('position (m)')
+    axes[1].legend(fontsize=8)
+    for c in spec.constraints:
+        axes[2].plot(traj.time, traj.output(c.row), label=c.name)
+        axes[2].axhline(c.upper, color='0.5', ls='--', lw=0.8)
+        axes[2].axhline(c.lower, color='0.5', ls='--', lw=0.8)
+    axes[2].set_ylabel('constrained output')
+    if spec.constraints:
+        axes[2].legend(fontsize=8)
+    energy = spec.plant.energy(traj.state, spec.move.end)
+    axes[3].semilogy(traj.time, np.maximum(energy, 1e-16))
+    axes[3].set_ylabel('energy about target (J)')
+    axes[3].set_xlabel('time (s)')
+    for ax in axes:
+        ax.axvline(tf, color='k', lw=0.6, alpha=0.5)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_profile_response(spec: DesignSpec,
+                          profiles: Sequence[tuple[str, Profile]],
+                          path: str | Path, title: str,
+                          values: Mapping[str, float] | None = None,
+                          show: str = 'positions') -> Path:
+    """
+    Force profile(s) over the response of the last one.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        Plant and constraints.
+    profiles : sequence of (label, Profile)
+        Profiles drawn in the force panel; the last one is simulated.
+    path : str or Path
+        PNG file.
+    title : str
+        Figure title.
+    values : mapping, optional
+        Plant parameters of the simulated response.
+    show : str
+        ``positions`` or ``outputs`` in the lower panel.
+
+    Returns
+    -------
+    Path
+
+    """
+    plt = _pyplot()
+    traj = _response(spec, profiles[-1][1], values,
+                     tail=0.1 * profiles[-1][1].final_time)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    _force_axes(axes[0], profiles, spec.input_limit)
+    axes[0].set_title(title)
+    if show == 'positions':
+        for i in range(spec.plant.n):
+            axes[1].plot(traj.time, traj.state[:, i], label=f'x{i + 1}')
+        axes[1].set_ylabel('position (m)')
+    else:
+        for c in spec.constraints:
+            axes[1].plot(traj.time, traj.output(c.row), label=c.name)
+            axes[1].axhline(c.upper, color='0.5', ls='--', lw=0.8)
+            axes[1].axhline(c.lower, color='0.5', ls='--', lw=0.8)
+        axes[1].set_ylabel('output')
+    axes[1].legend(fontsize=8)
+    axes[1].set_xlabel('time (s)')
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_sweeps(sweeps: Sequence[tuple[str, Sweep]], quantity: str,
+                path: str | Path, title: str,
+                markers: Sequence[float] = ()) -> Path:
+    """
+    Plot a figure of merit against the uncertain parameter (Figs. 8, 9).
+
+    Parameters
+    ----------
+    sweeps : sequence of (label, Sweep)
+        One curve each.
+    quantity : str
+        ``sqrt_energy`` or the name of a constraint (its peak).
+    path : str or Path
+        PNG file.
+    title : str
+        Figure title.
+    markers : sequence of float
+        Parameter values to mark (the design samples).
+
+    Returns
+    -------
+    Path
+
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    styles = ['-', '--', '-.', ':']
+    for i, (label, s) in enumerate(sweeps):
+        y = s.sqrt_energy if quantity == 'sqrt_energy' else s.peaks[quantity]
+        ax.plot(s.grid, y, styles[i % len(styles)], label=label)
+    for m in markers:
+        ax.axvline(m, color='0.8', lw=0.6)
+    ax.set_xlabel(sweeps[0][1].parameter)
+    ax.set_ylabel('sqrt residual energy (sqrt J)' if quantity ==
+                  'sqrt_energy' else f'max |{quantity}|')
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_postprocess(spec: DesignSpec, raw: Profile, post: Profile,
+                     sweep_raw: Sweep, sweep_post: Sweep,
+                     path: str | Path) -> Path:
+    """
+    Plot the post-processed profile and the residual energy (Fig. 5).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        Plant and constraints.
+    raw, post : Profile
+        The LP profile and the post-processed one.
+    sweep_raw, sweep_post : Sweep
+        Their residual energy across the uncertain parameter.
+    path : str or Path
+        PNG file.
+
+    Returns
+    -------
+    Path
+
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6))
+    _force_axes(axes[0], [('LP profile', raw), ('post-processed', post)],
+                spec.input_limit)
+    axes[0].set_xlabel('time (s)')
+    axes[0].set_title('Fig. 5: post-processed profile and residual energy')
+    axes[1].plot(sweep_raw.grid, sweep_raw.sqrt_energy, label='LP profile')
+    axes[1].plot(sweep_post.grid, sweep_post.sqrt_energy, '--',
+                 label='post-processed')
+    axes[1].set_xlabel(sweep_raw.parameter)
+    axes[1].set_ylabel('sqrt residual energy')
+    axes[1].legend()
+    axes[1].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
