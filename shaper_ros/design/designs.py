@@ -595,27 +595,50 @@ def _minimax(spec: DesignSpec, say: Progress) -> DesignResult:
         f'N = {opts.intervals}, tf = {tf:.6g} s')
     dlp = minimax_lp(spec, tf, opts.intervals, samples)
     say(f'solving {dlp.lp.summary()}')
-    sol = solve_lp(dlp.lp, _solver(spec))
+    sol = solve_lp(dlp.lp, _solver(spec), confirm=False)
     log = [(SearchPoint(opts.intervals, tf, float('nan'),
                         time.perf_counter() - t_start, sol.algorithm), sol)]
     solve_seconds = time.perf_counter() - t_start
-    if not sol.ok:
-        if sol.status == 'infeasible':
-            hard = [c.name for c in spec.constraints if not c.objective]
+    if not sol.ok and sol.status != 'time_limit':
+        # Settle infeasibility with an LP that is always feasible: the
+        # smallest widening of eps and the hard limits that admits a
+        # profile.  A positive optimum certifies infeasibility.
+        say('checking feasibility with the relaxed minimax LP')
+        rlp = minimax_lp(spec, tf, opts.intervals, samples, relax=True)
+        rsol = solve_lp(rlp.lp, _solver(spec))
+        log.append((SearchPoint(opts.intervals, tf, float('nan'),
+                                rsol.seconds, rsol.algorithm), rsol))
+        solve_seconds = time.perf_counter() - t_start
+        widen = float(rsol.x[rlp.scalar]) if rsol.ok else float('nan')
+        hard = [c.name for c in spec.constraints if not c.objective]
+        if rsol.ok and widen > 1e-6:
+            status = 'infeasible'
             message = (f'infeasible: no profile of N = {opts.intervals} '
                        f'intervals over tf = {tf:.6g} s keeps the residual '
                        f'energy of every mode within eps = '
                        f'{opts.energy_tolerance:g} at all {len(samples)} '
                        'sampled parameter values'
                        + (f' while holding {hard}' if hard else '')
-                       + f' ({sol.message})')
+                       + f'; the smallest feasible eps is about '
+                       f'{opts.energy_tolerance * (1 + widen):.3g}'
+                       + (' (with the hard limits widened alike)'
+                          if hard else ''))
         else:
-            message = f'minimax LP: {sol.message}'
-        return DesignResult(status=sol.status if sol.status in (
-            'infeasible', 'time_limit') else 'numerical_error',
-            message=message, method='minimax', spec=spec,
-            final_time=float('nan'), solve_seconds=solve_seconds,
-            lp_summary=dlp.lp.summary(), **_totals(log))
+            status = 'numerical_error'
+            message = (f'minimax LP: {sol.message}; relaxed LP: '
+                       f'{rsol.message}' + (f' (widening {widen:.2g})'
+                                            if rsol.ok else ''))
+        return DesignResult(status=status, message=message, method='minimax',
+                            spec=spec, final_time=float('nan'),
+                            solve_seconds=solve_seconds,
+                            lp_summary=dlp.lp.summary(), **_totals(log))
+    if not sol.ok:
+        return DesignResult(status='time_limit',
+                            message=f'minimax LP: {sol.message}',
+                            method='minimax', spec=spec,
+                            final_time=float('nan'),
+                            solve_seconds=solve_seconds,
+                            lp_summary=dlp.lp.summary(), **_totals(log))
     F = float(sol.x[dlp.scalar])
     raw = Profile(tf / opts.intervals, sol.x[dlp.inputs] * spec.input_limit)
     evals = tuple(evaluate(spec, raw, v) for v in samples)

@@ -363,18 +363,33 @@ def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
 
 def _add_limits(b: LPBuilder, spec: DesignSpec, block: Block,
                 limits: Sequence[OutputLimit], N: int, dt: float, w: slice,
-                name: str) -> None:
+                name: str, relax: int | None = None) -> None:
+    """
+    Add ``lower <= L x <= upper`` rows for each limit.
+
+    With ``relax`` (a column index) the limits widen by ``relax * bound``,
+    as two one-sided rows each.
+    """
     x0 = spec.move.state('start')
     for limit in limits:
         count, i, j, v = _output_terms(block, limit, N, dt,
                                        spec.design.oversample, w)
         offset = float(limit.row @ x0)
-        b.add_rows(f'output[{name}:{limit.name}]', count, i, j, v,
-                   limit.lower - offset, limit.upper - offset)
+        lo, up = limit.lower - offset, limit.upper - offset
+        if relax is None:
+            b.add_rows(f'output[{name}:{limit.name}]', count, i, j, v, lo, up)
+            continue
+        for sign, rlo, rup, tag in ((-1.0, -INF, up, 'upper'),
+                                    (1.0, lo, INF, 'lower')):
+            b.add_rows(f'output[{name}:{limit.name}:{tag}]', count,
+                       np.r_[i, np.arange(count)],
+                       np.r_[j, np.full(count, relax)],
+                       np.r_[v, np.full(count, sign * limit.bound)], rlo, rup)
 
 
 def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
-               samples: Sequence[Mapping[str, float]]) -> DesignLP:
+               samples: Sequence[Mapping[str, float]],
+               relax: bool = False) -> DesignLP:
     """
     Build the minimax LP (Eqs. 28-52) at a fixed final time.
 
@@ -385,17 +400,38 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
     polygon of every mode at tf (Eqs. 43-47, mass-normalized modes, rigid
     modes with the pseudo-spring kp).  ``|u| <= u_max`` throughout.
 
+    With ``relax`` the LP instead minimizes ``s >= 0``, the relative
+    widening of eps and of the hard limits that makes the problem feasible
+    (``eps (1 + s)``, ``bound (1 + s)``): an always-feasible LP whose optimum
+    ``s > 0`` certifies that the original one is infeasible, and by how
+    much.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        A minimax spec.
+    final_time : float
+        tf = N Ts (s).
+    intervals : int
+        N.
+    samples : sequence of mapping
+        Parameter values of the sampled plants.
+    relax : bool
+        Build the relaxation instead (see above).
+
     Returns
     -------
     DesignLP
-        ``scalar`` is the column of F.
+        ``scalar`` is the column of F (of s with ``relax``).
 
     """
     opts = spec.design
     dt = final_time / intervals
     b = LPBuilder()
     w = b.add_columns('u', intervals, -1.0, 1.0)
-    F = b.add_columns('F', 1, 0.0, INF, cost=1.0).start
+    F = b.add_columns('F', 1, 0.0, INF, cost=0.0 if relax else 1.0).start
+    slack = b.add_columns('relax', 1, 0.0, INF, cost=1.0).start if relax \
+        else None
     objective = [c for c in spec.constraints if c.objective]
     hard = [c for c in spec.constraints if not c.objective]
     x0 = spec.move.state('start')
@@ -404,7 +440,8 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         model = block_model(spec, values, final_time)
         block = _add_block(b, f'sample{s}', model, intervals, dt, w)
         blocks.append(block)
-        _add_limits(b, spec, block, hard, intervals, dt, w, f'sample{s}')
+        _add_limits(b, spec, block, hard, intervals, dt, w, f'sample{s}',
+                    slack)
         for limit in objective:
             count, i, j, v = _output_terms(block, limit, intervals, dt,
                                            opts.oversample, w)
@@ -417,14 +454,15 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
                            np.r_[i, np.arange(count)],
                            np.r_[j, np.full(count, F)],
                            np.r_[v, np.full(count, sign * scale)], lo, up)
-        _add_energy_polygon(b, spec, block, intervals, f'sample{s}')
-    return DesignLP(lp=b.build(), blocks=tuple(blocks), inputs=w, scalar=F,
+        _add_energy_polygon(b, spec, block, intervals, f'sample{s}', slack)
+    return DesignLP(lp=b.build(), blocks=tuple(blocks), inputs=w,
+                    scalar=F if slack is None else slack,
                     intervals=intervals, final_time=final_time,
-                    kind='minimax')
+                    kind='minimax-relaxed' if relax else 'minimax')
 
 
 def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
-                        name: str) -> None:
+                        name: str, relax: int | None = None) -> None:
     """
     Residual-energy polygon of every mode at tf (Eqs. 42-47).
 
@@ -432,7 +470,8 @@ def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
     ``b = omega (eta - eta_f)/sqrt 2`` (``omega^2 = kp`` for rigid modes).
     The circle ``sqrt(a^2 + b^2) <= eps`` is replaced by the inscribed
     regular polygon with vertices at radius eps on the axes; for four sides
-    this is the paper's ``|a +- b| <= eps``.
+    this is the paper's ``|a +- b| <= eps``.  With ``relax`` the radius is
+    ``eps (1 + s)``.
     """
     opts = spec.design
     co = block.model.coords
@@ -460,6 +499,10 @@ def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
             ri += [row, row]
             ci += [end + n + mode, end + mode]
             vi += [ca, cb]
+            if relax is not None:
+                ri.append(row)
+                ci.append(relax)
+                vi.append(-eps * np.cos(np.pi / sides))
             upper.append(eps * np.cos(np.pi / sides) + cb * target[mode])
             row += 1
     b.add_rows(f'energy[{name}]', row, ri, ci, vi, -INF, np.array(upper))

@@ -279,7 +279,7 @@ def _attempts(options: SolverOptions, warm: bool) -> list[str]:
 
 
 def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
-             warm_basis: Any = None) -> LPSolution:
+             warm_basis: Any = None, confirm: bool = True) -> LPSolution:
     """
     Solve ``lp`` with HiGHS, checking the answer.
 
@@ -292,6 +292,10 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     warm_basis : HiGHS basis, optional
         A basis of an LP of the same shape (e.g. the same design at a nearby
         final time): tried first with the dual simplex.
+    confirm : bool
+        Confirm an infeasibility verdict with a second algorithm.  Callers
+        that settle infeasibility themselves (by an always-feasible
+        relaxation) pass False and get the first verdict, unconfirmed.
 
     Returns
     -------
@@ -363,6 +367,11 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
             infeasible_votes += 1
             notes.append(f'{attempt}: infeasible')
             # a warm start's verdict is confirmed cold; two cold agree
+            if not confirm and attempt != 'warm':
+                return LPSolution(
+                    status='infeasible', message='; '.join(notes) +
+                    ' (unconfirmed)', iterations=iterations,
+                    seconds=time.perf_counter() - t0, algorithm=attempt)
             if infeasible_votes >= 2 and attempt != 'warm':
                 return LPSolution(
                     status='infeasible', message='; '.join(notes),
