@@ -8,11 +8,10 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
-
 from shaper_ros import paper
 from shaper_ros.cli import bench, design as design_cli
 from shaper_ros.design import Profile
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'

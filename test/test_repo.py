@@ -5,10 +5,9 @@ import re
 import xml.etree.ElementTree as ET
 
 import pytest
-import yaml
-
 from shaper_ros import paper
 from shaper_ros.design import load_spec
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
