@@ -1,1 +1,8 @@
 """Command-line tools of shaper_ros (offline; no ROS needed)."""
+
+import os
+
+# The tools and nodes do many small matrix operations; on a busy 2-core
+# machine OpenBLAS's thread pool makes a 5x5 expm ~100x slower.  Only set
+# when the user has not chosen, and only before numpy loads.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')

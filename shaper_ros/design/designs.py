@@ -25,7 +25,7 @@ N: gamma(tf_lo) < 1 and gamma(tf_hi) >= 1, with a relative width at most
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import itertools
 import math
 import time
@@ -36,7 +36,7 @@ import numpy as np
 from .discrete import sensitivity_system, simulate_samples, zoh
 from .evaluate import evaluate, Evaluation
 from .force_profile import Profile
-from .formulation import DesignLP, minimax_lp, reach_lp
+from .formulation import block_model, DesignLP, minimax_lp, reach_lp
 from .lp import LPSolution, solve_lp, SolverOptions
 from .postprocess import arcs_summary, dechatter, Dechattered
 from .spec import DesignSpec
@@ -270,7 +270,7 @@ def design(spec: DesignSpec, progress: Progress | None = None
 
     """
     say = progress or (lambda _msg: None)
-    trouble = _limits_at_rest(spec)
+    trouble = _limits_at_rest(spec) or _unreachable(spec)
     if trouble:
         return DesignResult(status='infeasible', message=trouble,
                             method=spec.design.method, spec=spec)
@@ -292,6 +292,35 @@ def _limits_at_rest(spec: DesignSpec) -> str:
                 return (f'the rest state at {where} already violates '
                         f'constraint {c.name!r}: output {y:g} outside '
                         f'[{c.lower:g}, {c.upper:g}]')
+    return ''
+
+
+def _unreachable(spec: DesignSpec) -> str:
+    """
+    Return a message if no force profile can reach the target, else ''.
+
+    The target must lie in the reachable subspace of the plant: the range of
+    ``[G^(N-1) H ... H]`` for a few intervals (any N >= 2n intervals of a
+    controllable sampling span it), taken in the LP's scaled coordinates.
+    """
+    tf = rigid_body_time(spec)
+    model = block_model(spec, None, tf)
+    steps = 4 * model.r
+    G, H = zoh(model.A, model.B, tf / steps)
+    cols = np.empty((model.r, steps))
+    v = H.copy()
+    for j in range(steps):
+        cols[:, j] = v
+        v = G @ v
+    U, s, _ = np.linalg.svd(cols, full_matrices=False)
+    basis = U[:, s > 1e-9 * s[0]] if s.size and s[0] > 0 else U[:, :0]
+    target = model.target
+    miss = target - basis @ (basis.T @ target)
+    if np.abs(miss).max() > 1e-6 * max(np.abs(target).max(), 1e-300):
+        return ('infeasible: the force cannot reach the target rest state '
+                f'{spec.move.end.tolist()} from {spec.move.start.tolist()} '
+                '(part of the move is not controllable from the input, '
+                'e.g. a mass not connected to the one driven)')
     return ''
 
 
@@ -468,8 +497,13 @@ def _time_optimal(spec: DesignSpec, say: Progress) -> DesignResult:
         status = 'numerical_error'
         message = 'the LP answer failed verification: ' + check['error']
     say(f'final time {tf:.6g} s; post-processing and evaluation')
+    A, B = spec.plant.state_space()
+    A, B = sensitivity_system(A, B, [spec.plant.state_space_derivative(p)
+                                     for p in sens])
+    x0 = np.zeros(A.shape[0])
+    x0[:spec.plant.state_dim] = spec.move.state('start')
     return _finish(spec, status, message, raw, tf, log, solve_seconds,
-                   dlp, bracket=bracket,
+                   dlp, models=[(A, B, x0)], bracket=bracket,
                    terminal_sensitivity=check.get('sensitivity'))
 
 
@@ -558,15 +592,22 @@ def _finish(spec: DesignSpec, status: str, message: str, raw: Profile,
             tf: float, log: list, solve_seconds: float, dlp: DesignLP,
             *, values: Mapping[str, float] | None = None,
             levels: Mapping[str, tuple[float, float]] | None = None,
+            models: Sequence | None = None,
             **fields) -> DesignResult:
     """Post-process, evaluate and wrap a designed profile."""
     raw_nominal = evaluate(spec, raw)
     dech = None
     profile = raw
-    if spec.design.postprocess and spec.constraints:
-        dech = dechatter(spec, raw, values=values, levels=levels)
+    if spec.design.postprocess and spec.constraints and status == 'optimal':
+        dech = dechatter(spec, raw, values=values, levels=levels,
+                         models=models)
         if dech.arcs:
-            profile = dech.profile
+            refusal = _postprocess_refusal(spec, dech)
+            if refusal:
+                dech = replace(dech, message=dech.message +
+                               f'; not delivered: {refusal}')
+            else:
+                profile = dech.profile
     nominal = evaluate(spec, profile) if profile is not raw else raw_nominal
     return DesignResult(
         status=status, message=message, method=spec.design.method,
@@ -575,6 +616,25 @@ def _finish(spec: DesignSpec, status: str, message: str, raw: Profile,
         raw_nominal=raw_nominal, dechattered=dech,
         search=tuple(p for p, _ in log), solve_seconds=solve_seconds,
         lp_summary=dlp.lp.summary(), **_totals(log), **fields)
+
+
+def _postprocess_refusal(spec: DesignSpec, dech: Dechattered) -> str:
+    """
+    Return why a post-processed profile must not replace the LP's, or ''.
+
+    The post-processed profile must hold the limits as well as the LP's
+    (within 1e-3 of the limit, continuous time) and end where it ends.
+    """
+    length = float(np.abs(spec.move.end - spec.move.start).max())
+    reasons = []
+    for c in spec.constraints:
+        before = dech.before.peaks[c.name]
+        after = dech.after.peaks[c.name]
+        if after > max(before, c.bound) * (1 + 1e-3):
+            reasons.append(f'{c.name} peak {after:.6g} > {before:.6g}')
+    if dech.after.terminal_error > dech.before.terminal_error + 1e-6 * length:
+        reasons.append(f'terminal error {dech.after.terminal_error:.2e}')
+    return '; '.join(reasons)
 
 
 # -- minimax ------------------------------------------------------------------
@@ -659,8 +719,11 @@ def _minimax(spec: DesignSpec, say: Progress) -> DesignResult:
                'the LP answer failed verification: ' + error)
     levels = {c.name: (-F * c.bound, F * c.bound) for c in objective}
     say('post-processing and evaluation')
+    x0 = spec.move.state('start')
+    models = [(*spec.plant.state_space(v), x0) for v in samples]
     return _finish(spec, status, message, raw, tf, log, solve_seconds, dlp,
-                   values=worst_values, levels=levels, objective=F,
+                   values=worst_values, levels=levels, models=models,
+                   objective=F,
                    worst_case_output=worst_output,
                    worst_case_parameter=worst_values, samples=evals)
 

@@ -105,10 +105,20 @@ def holding_gain(A: np.ndarray, B: np.ndarray, row: np.ndarray
 def dechatter(spec: DesignSpec, profile: Profile,
               values: Mapping[str, float] | None = None,
               levels: Mapping[str, tuple[float, float]] | None = None,
+              models: Sequence[tuple[np.ndarray, np.ndarray,
+                                     np.ndarray]] | None = None,
               tolerance: float = 1e-6, reach: float = 1e-3,
               min_length: int = 3) -> Dechattered:
     """
     Replace the input on active-limit arcs by the holding input.
+
+    On each arc the first interval brings the output's rate to zero, the
+    following ones apply the holding feedback, and then the least change of
+    the arc's forces (minimum norm) restores, at the arc's end, the state
+    the LP trajectory has there in every model of ``models``.  The LP's
+    forces after the arc therefore meet exactly the state they were
+    designed for: the terminal state, the sensitivities (robust) and the
+    residual energies at every sample (minimax) are those of the LP answer.
 
     Parameters
     ----------
@@ -127,6 +137,11 @@ def dechatter(spec: DesignSpec, profile: Profile,
         the arc.
     reach : float
         The extreme counts as reaching a level within ``reach * bound``.
+    models : sequence of (A, B, x0), optional
+        Continuous models whose state is restored at each arc's end
+        (default: the plant at ``values``).  The robust design passes the
+        plant with its sensitivity states, the minimax design every sampled
+        plant.
     min_length : int
         Shortest arc (intervals) that is replaced.
 
@@ -163,22 +178,33 @@ def dechatter(spec: DesignSpec, profile: Profile,
                     found.append((int(start), int(stop), c, gain, degree,
                                   float(extreme)))
     found.sort(key=lambda a: a[0])
+    ts = profile.sample_time
+    models = models or [(A, B, x0)]
+    disc = [zoh(Am, Bm, ts) for Am, Bm, _ in models]
+    lp_states = [simulate_samples(Gm, Hm, profile.values, xm)
+                 for (Gm, Hm), (_, _, xm) in zip(disc, models)]
     u = profile.values.copy()
     arcs: list[CoastArc] = []
-    x = x0.copy()
     k = 0
     for start, stop, c, gain, degree, level in found:
         if start < k:
             skipped.append(f'{c.name}: arc at interval {start} overlaps '
                            'another')
             continue
-        for j in range(k, start):
-            x = G @ x + H * u[j]
-        hold = _hold(G, H, A, c.row, gain, degree, x, X[stop],
-                     stop - start, spec.input_limit)
+        # before the arc the profile is the LP's (earlier arcs end on the
+        # LP trajectory), so the arc starts from the LP state
+        hold = _hold(G, H, A, c.row, gain, degree, X[start], stop - start,
+                     spec.input_limit)
+        hold, note = _match_exit(disc, lp_states, start, stop, hold,
+                                 spec.input_limit,
+                                 (G, H, X[start], c.row,
+                                  X[start + 1:stop + 1] @ c.row))
+        if note:
+            # the LP's forces stay on this arc
+            skipped.append(f'{c.name}: arc at {start * ts:.3f} s kept: '
+                           f'{note}')
+            continue
         u[start:stop] = hold
-        for j in range(start, stop):
-            x = G @ x + H * u[j]
         k = stop
         arcs.append(CoastArc(c.name, start, stop, level,
                              tuple(map(float, hold))))
@@ -187,8 +213,10 @@ def dechatter(spec: DesignSpec, profile: Profile,
     after = evaluate(spec, new, values) if arcs else before
     if arcs:
         total = sum(a.length for a in arcs)
-        message = (f'{len(arcs)} coast arc(s), {total} intervals replaced by '
-                   'the holding input')
+        message = (f'{len(arcs)} of {len(found)} active-limit arc(s), '
+                   f'{total} intervals, replaced by the holding input')
+    elif found:
+        message = f'none of {len(found)} active-limit arc(s) replaced'
     else:
         message = 'no active-limit arc of at least ' \
                   f'{min_length} intervals'
@@ -199,31 +227,132 @@ def dechatter(spec: DesignSpec, profile: Profile,
 
 
 def _hold(G: np.ndarray, H: np.ndarray, A: np.ndarray, row: np.ndarray,
-          gain: np.ndarray, degree: int, x: np.ndarray, x_exit: np.ndarray,
-          count: int, u_max: float) -> np.ndarray:
+          gain: np.ndarray, degree: int, x: np.ndarray, count: int,
+          u_max: float) -> np.ndarray:
     """
-    Compute the forces on one arc, starting from state ``x``.
+    Compute the holding forces on one arc, starting from state ``x``.
 
-    The discrete LP trajectory reaches the arc with the output's derivatives
-    not quite zero (they alternate with the chatter), so holding from there
-    would drift.  The first interval sets the output's highest free
-    derivative to zero, the inner ones apply the holding feedback
-    ``u = gain . x`` on the simulated state, and the last one restores the
-    derivative the LP trajectory has at the arc's end, so the LP's forces
-    after the arc meet the state they were designed for.
+    The discrete LP trajectory reaches the arc with the output's rate not
+    quite zero (it alternates with the chatter), so holding from there
+    would drift: the first interval sets the rate of the output's highest
+    free derivative to zero, the others apply ``u = gain . x`` on the
+    simulated state.
     """
     rate = row @ np.linalg.matrix_power(A, degree - 1) if degree > 1 \
         else None
     out = np.empty(count)
     for j in range(count):
-        if rate is not None and count >= 3 and j in (0, count - 1):
-            want = 0.0 if j == 0 else float(rate @ x_exit)
-            out[j] = (want - rate @ (G @ x)) / (rate @ H)
+        if rate is not None and j == 0 and count >= 3:
+            out[j] = -(rate @ (G @ x)) / (rate @ H)
         else:
             out[j] = gain @ x
         out[j] = min(max(out[j], -u_max), u_max)
         x = G @ x + H * out[j]
     return out
+
+
+def _match_exit(disc: Sequence[tuple[np.ndarray, np.ndarray]],
+                lp_states: Sequence[np.ndarray], start: int, stop: int,
+                hold: np.ndarray, u_max: float, primary: tuple
+                ) -> tuple[np.ndarray, str]:
+    """
+    Add the change to ``hold`` that lands every model on the LP trajectory.
+
+    Among smooth changes ``du`` of the arc's forces (all but the first
+    interval; a cosine series with at most a third as many terms as
+    intervals, so the chatter cannot come back) that give
+    ``x_m(stop) = X_m[stop]`` in every model m, take the one that best
+    trades the held output's distance from the LP's at the arc's samples
+    against the size of the change.
+
+    Parameters
+    ----------
+    disc : sequence of (G, H)
+        Discrete models.
+    lp_states : sequence of ndarray
+        The LP trajectory in each model, shape (N + 1, r_m).
+    start, stop : int
+        The arc's intervals.
+    hold : ndarray
+        Holding forces on the arc.
+    u_max : float
+        Force limit.
+    primary : tuple
+        ``(G, H, x_start, row, y_lp)`` of the plant the arc was found on:
+        the held output and its LP values at samples start+1 .. stop.
+
+    Returns
+    -------
+    forces : ndarray
+    note : str
+        Empty if the arc can be replaced, else why not.
+
+    """
+    count = stop - start
+    equations = sum(G.shape[0] for G, _ in disc)
+    # the correction spreads over the whole arc after its first interval:
+    # squeezed into the arc's end it has to chatter (the LP leaves the arc
+    # with the output's rate at its chatter phase)
+    free = np.arange(1, count) if count > 1 else np.arange(count)
+    blocks, rhs = [], []
+    for (G, H), X in zip(disc, lp_states):
+        x = X[start].copy()
+        for v in hold:
+            x = G @ x + H * v
+        # column j: effect at the arc end of a unit change on interval j
+        cols = np.empty((G.shape[0], count))
+        v = H.copy()
+        for j in range(count - 1, -1, -1):
+            cols[:, j] = v
+            v = G @ v
+        scale = np.maximum(np.abs(X[stop]), np.abs(cols).max(axis=1))
+        scale = np.where(scale > 0, scale, 1.0)
+        blocks.append(cols[:, free] / scale[:, None])
+        rhs.append((X[stop] - x) / scale)
+    m = free.size
+    terms = max(1, min(equations + 8, m // 3))
+    basis = np.cos(np.pi * np.outer(np.arange(m) + 0.5, np.arange(terms))
+                   / m)
+    E = np.vstack(blocks) @ basis
+    b = np.concatenate(rhs)
+    c0, *_ = np.linalg.lstsq(E, b, rcond=1e-12)
+    # output deviation on the arc: y = y_hold + T du (impulse responses)
+    G, H, x, row, y_lp = primary
+    y_hold = np.empty(count)
+    h = np.empty(count)
+    v = H.copy()
+    for k in range(count):
+        x = G @ x + H * hold[k]
+        y_hold[k] = row @ x
+        h[k] = row @ v
+        v = G @ v
+    idx = np.arange(count)[:, None] - free[None, :]
+    T = np.where(idx >= 0, h[np.clip(idx, 0, None)], 0.0) @ basis
+    _, s, vt = np.linalg.svd(E)
+    rank = int(np.sum(s > 1e-12 * s[0])) if s.size else 0
+    Z = vt[rank:].T                                  # null space of E
+    d = y_lp - y_hold - T @ c0
+    # trade the output's distance from the LP's (1e-4 of its level) against
+    # the size of the correction (1e-2 of input_limit)
+    bound = max(np.abs(y_lp).max(), 1e-300)
+    wy, wu = 1.0 / (1e-4 * bound), 1.0 / (1e-2 * u_max)
+    A_ls = np.vstack([wy * (T @ Z), wu * (basis @ Z)])
+    b_ls = np.concatenate([wy * d, -wu * (basis @ c0)])
+    z, *_ = np.linalg.lstsq(A_ls, b_ls, rcond=None)
+    coef = c0 + Z @ z
+    out = hold.copy()
+    out[free] += basis @ coef
+    notes = []
+    miss = float(np.abs(E @ coef - b).max(initial=0.0))
+    if miss > 1e-9:
+        notes.append(f'exit state matched to {miss:.1e} only')
+    if np.abs(out).max() > u_max:
+        notes.append('the correction would exceed input_limit')
+    drift = float(np.abs(y_hold + T @ coef - y_lp).max())
+    if drift > 1e-3 * bound:
+        notes.append(f'the held output would leave the arc by '
+                     f'{drift / bound:.1e} of its level')
+    return out, '; '.join(notes)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -237,7 +237,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
     for key in ('plant', 'move', 'input_limit'):
         if key not in data:
             raise SpecError(key, 'a value (required key)', None)
-    plant = _plant(data['plant'])
+    plant = plant_from_data(data['plant'])
     move = _move(data['move'], plant)
     u_max = _number('input_limit', data['input_limit'], positive=True)
     constraints = _constraints(data.get('constraints', []), plant)
@@ -261,7 +261,8 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
 
 
 # -- sections -----------------------------------------------------------------
-def _plant(data: Any) -> Plant:
+def plant_from_data(data: Any) -> Plant:
+    """Validate the ``plant`` section of a spec into a Plant."""
     if not isinstance(data, Mapping):
         raise SpecError('plant', 'a mapping {masses, springs, dampers, '
                         'force_on} or {M, K, C, D}', data)
@@ -495,4 +496,5 @@ def _plain(value: Any) -> Any:
 
 
 __all__ = ['DesignSpec', 'DesignOptions', 'Move', 'OutputLimit',
-           'Uncertainty', 'load_spec', 'spec_from_dict', 'METHODS', 'SOLVERS']
+           'Uncertainty', 'load_spec', 'spec_from_dict', 'plant_from_data',
+           'METHODS', 'SOLVERS']

@@ -1,0 +1,350 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+Independent models, simulation and LPs shared by the design-core tests.
+
+Everything here is written from the paper and from textbook mechanics, not
+from the package: the state-space matrices of the benchmark (paper Eq. 53)
+and of chains are typed out by hand, the zero-order hold is the matrix
+exponential of the augmented matrix ``[[A, B], [0, 0]]`` (scipy.linalg.expm),
+and the paper's condensed LP (Eqs. 9, 12, 13) is assembled from impulse
+responses.  Nothing imports shaper_ros.design.discrete, .evaluate or
+.baseline, so the tests can compare the package against these.
+"""
+
+import copy
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+# Paper section 6: deflection limit, stiffness range and its five samples.
+DELTA = 0.15
+K_LOW, K_HIGH, K_SAMPLES = 0.7, 1.3, 5
+# k grid of the Table 1 maxima: 121 points over [0.7, 1.3] (step 0.005).
+SWEEP_GRID = np.linspace(K_LOW, K_HIGH, 121)
+DEFLECTION = np.array([1.0, -1.0, 0.0, 0.0])
+TARGET = np.array([1.0, 1.0, 0.0, 0.0])
+
+
+# -- models written out by hand ------------------------------------------------
+def two_mass(m1=1.0, m2=1.0, k=1.0):
+    """
+    Return A, B of the floating oscillator, paper Eq. 53, by hand.
+
+    State x = [x1, x2, x1dot, x2dot], force on mass 1:
+    m1 x1'' = -k x1 + k x2 + u and m2 x2'' = k x1 - k x2.
+    """
+    A = np.array([[0.0, 0.0, 1.0, 0.0],
+                  [0.0, 0.0, 0.0, 1.0],
+                  [-k / m1, k / m1, 0.0, 0.0],
+                  [k / m2, -k / m2, 0.0, 0.0]])
+    B = np.array([0.0, 0.0, 1.0 / m1, 0.0])
+    return A, B
+
+
+def two_mass_eq22(m1=1.0, m2=1.0, k=1.0):
+    """
+    Return A, B of the paper's hand-derived robust model, Eq. 22.
+
+    Generalized coordinates [x1, x2, s2] with s2 = dx2/dk:
+    diag(m1, m2, 1) [x1'', x2'', s2''] + K3 [x1, x2, s2] = [1, 0, 0] u,
+    K3 = [[k, -k, 0], [-k, k, 0], [-1/m2, 1/m2, k/m1 + k/m2]].
+    State [x1, x2, s2, x1dot, x2dot, s2dot].
+    """
+    M3 = np.diag([m1, m2, 1.0])
+    K3 = np.array([[k, -k, 0.0],
+                   [-k, k, 0.0],
+                   [-1.0 / m2, 1.0 / m2, k / m1 + k / m2]])
+    D3 = np.array([1.0, 0.0, 0.0])
+    return second_order(M3, np.zeros((3, 3)), K3, D3)
+
+
+def chain_matrices(masses, springs, dampers=()):
+    """
+    Return M, C, K of masses in a line joined to their neighbours, by hand.
+
+    Spring i (1-based) joins masses i and i + 1; so does damper i.
+    """
+    n = len(masses)
+    M = np.diag(np.asarray(masses, float))
+    K = np.zeros((n, n))
+    C = np.zeros((n, n))
+    for mat, links in ((K, springs), (C, dampers)):
+        for i, value in enumerate(links):
+            mat[i, i] += value
+            mat[i + 1, i + 1] += value
+            mat[i, i + 1] -= value
+            mat[i + 1, i] -= value
+    return M, C, K
+
+
+def second_order(M, C, K, D):
+    """Return A, B of M q'' + C q' + K q = D u with x = [q, q']."""
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+    B = np.concatenate([np.zeros(n), Minv @ np.asarray(D, float)])
+    return A, B
+
+
+# -- exact zero-order-hold simulation ---------------------------------------
+def zoh(A, B, dt):
+    """
+    Return G = e^(A dt) and H = int_0^dt e^(A s) ds B.
+
+    Both are blocks of expm([[A, B], [0, 0]] dt) (Van Loan).
+    """
+    r = A.shape[0]
+    block = np.zeros((r + 1, r + 1))
+    block[:r, :r] = A
+    block[:r, r] = B
+    E = scipy.linalg.expm(block * dt)
+    return E[:r, :r], E[:r, r]
+
+
+def sample_states(A, B, u, dt, x0):
+    """
+    States x_0 .. x_N at the samples of the ZOH input u, shape (N+1, r).
+
+    x_k+1 = G x_k + H u_k, evaluated as a prefix sum by doubling:
+    S_k = sum_(j <= k) G^(k-j) d_j with d_0 = G x_0 + H u_0, d_j = H u_j,
+    in log2(N) vectorized steps (S_k += G^s S_k-s, s = 1, 2, 4, ...).
+    """
+    G, H = zoh(A, B, dt)
+    u = np.asarray(u, float)
+    S = np.outer(u, H)
+    S[0] += G @ np.asarray(x0, float)
+    P = G
+    s = 1
+    while s < u.size:
+        S[s:] = S[s:] + S[:-s] @ P.T
+        P = P @ P
+        s *= 2
+    return np.vstack([x0, S])
+
+
+def fine_states(A, B, u, dt, x0, substeps):
+    """
+    States on a grid of ``substeps`` points per interval.
+
+    Returns
+    -------
+    t : ndarray, shape (N substeps + 1,)
+    X : ndarray, shape (N substeps + 1, r)
+        X[k * substeps] is the state at sample k.
+    U : ndarray, shape (N substeps + 1,)
+        Force acting just after each grid time (u_k on interval k; the
+        force of the last interval at t_N).
+
+    """
+    u = np.asarray(u, float)
+    N = u.size
+    r = A.shape[0]
+    Xs = sample_states(A, B, u, dt, x0)
+    h = dt / substeps
+    g, hh = zoh(A, B, h)
+    Phi = np.empty((substeps, r, r))
+    Gam = np.empty((substeps, r))
+    Phi[0], Gam[0] = np.eye(r), np.zeros(r)
+    for j in range(1, substeps):
+        Phi[j] = g @ Phi[j - 1]
+        Gam[j] = g @ Gam[j - 1] + hh
+    # point j of interval k: Phi_j x_k + Gam_j u_k
+    inner = (np.einsum('jab,kb->kja', Phi, Xs[:-1])
+             + u[:, None, None] * Gam[None, :, :])
+    X = np.vstack([inner.reshape(N * substeps, r), Xs[-1:]])
+    t = np.arange(N * substeps + 1) * h
+    U = np.concatenate([np.repeat(u, substeps), u[-1:]])
+    return t, X, U
+
+
+def mechanical_energy(X, M, K, q_ref=None):
+    """Kinetic plus spring energy 1/2 v'Mv + 1/2 (q-q_ref)'K(q-q_ref) (J)."""
+    n = M.shape[0]
+    q = X[..., :n] - (0.0 if q_ref is None else q_ref)
+    v = X[..., n:]
+    return 0.5 * (np.einsum('...i,ij,...j->...', v, M, v)
+                  + np.einsum('...i,ij,...j->...', q, K, q))
+
+
+def benchmark_sweep(u, dt, ks, substeps=16):
+    """
+    Table 1's figures of a profile across k, by independent simulation.
+
+    Returns
+    -------
+    sqrt_energy : ndarray
+        sqrt(E(tf)) per k, E = 1/2 v'Mv + 1/2 (q - qf)'K(k)(q - qf).
+    max_deflection : ndarray
+        max |x1 - x2| over [0, tf] per k (grid of ``substeps`` per
+        interval).
+
+    """
+    M = np.eye(2)
+    out_e, out_d = [], []
+    for k in ks:
+        A, B = two_mass(k=k)
+        _, X, _ = fine_states(A, B, u, dt, np.zeros(4), substeps)
+        K = np.array([[k, -k], [-k, k]])
+        out_e.append(np.sqrt(mechanical_energy(X[-1], M, K, TARGET[:2])))
+        out_d.append(np.abs(X @ DEFLECTION).max())
+    return np.array(out_e), np.array(out_d)
+
+
+def terminal_derivative(A_of, B, u, dt, x0, theta, h):
+    """Central difference d x(tf) / d theta of a profile (plant A_of(theta))."""
+    plus = sample_states(A_of(theta + h), B, u, dt, x0)[-1]
+    minus = sample_states(A_of(theta - h), B, u, dt, x0)[-1]
+    return (plus - minus) / (2.0 * h)
+
+
+# -- the paper's condensed LP (Eqs. 9, 12, 13) ---------------------------------
+def condensed_matrices(final_time, intervals, A, B, L):
+    """
+    Return the paper's condensed constraint matrices at one final time.
+
+    ``A_eq`` (r x N) is Eq. 9's ``[G^(N-1)H ... GH H]`` and ``T`` (N x N)
+    Eq. 12's lower-triangular Toeplitz matrix of the impulse response
+    ``L G^j H``: row k is the output at sample k + 1.
+    """
+    N = intervals
+    G, H = zoh(A, B, final_time / N)
+    resp = np.empty((N, A.shape[0]))          # G^j H, j = 0..N-1
+    resp[0] = H
+    for j in range(1, N):
+        resp[j] = G @ resp[j - 1]
+    A_eq = resp[::-1].T                        # column i: G^(N-1-i) H
+    T = scipy.linalg.toeplitz(resp @ L, np.zeros(N))  # T[k, i] = L G^(k-i) H
+    return A_eq, T
+
+
+def condensed_feasible(final_time, intervals, A, B, target, L, delta,
+                       terminal_rows=None):
+    """
+    Solve the paper's feasibility LP at one final time with linprog.
+
+    Terminal equality Eq. 9 ``[G^(N-1)H ... GH H] u = x_f`` (rest start at
+    the origin), output inequalities Eq. 12 ``|T u| <= delta`` (outputs at
+    the samples 1..N), and |u| <= 1 (Eq. 13); zero cost.
+
+    Parameters
+    ----------
+    final_time : float
+        N Ts (s).
+    intervals : int
+        N.
+    A, B : ndarray
+        Continuous model (state starts at 0).
+    target : ndarray
+        Required terminal state.
+    L : ndarray
+        Output row.
+    delta : float
+        Output limit.
+    terminal_rows : sequence of int, optional
+        Rows of the state constrained at tf (default: all).
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        status 0: feasible (x is a profile), 2: infeasible.
+
+    """
+    N = intervals
+    A_eq, T = condensed_matrices(final_time, N, A, B, L)
+    b_eq = np.asarray(target, float)
+    if terminal_rows is not None:
+        A_eq, b_eq = A_eq[list(terminal_rows)], b_eq[list(terminal_rows)]
+    return scipy.optimize.linprog(
+        np.zeros(N), A_ub=np.vstack([T, -T]), b_ub=np.full(2 * N, delta),
+        A_eq=A_eq, b_eq=b_eq, bounds=(-1.0, 1.0), method='highs')
+
+
+def bisect_final_time(feasible, lo, hi, rel_tol):
+    """
+    Bisection on tf as the paper does (section 3): return [lo, hi].
+
+    ``feasible(tf)`` must be False at lo and True at hi.
+    """
+    assert not feasible(lo) and feasible(hi)
+    while hi - lo > rel_tol * hi:
+        mid = 0.5 * (lo + hi)
+        if feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo, hi
+
+
+# -- analytic time-optimal bang-bang ------------------------------------------
+def bang_bang_final_state(times, A, B, x0, first_sign=1.0):
+    """Propagate u = +-1 switching at ``times`` (last entry tf) exactly."""
+    x = np.asarray(x0, float)
+    t_prev = 0.0
+    sign = first_sign
+    for t in times:
+        G, H = zoh(A, B, t - t_prev)
+        x = G @ x + H * sign
+        sign = -sign
+        t_prev = t
+    return x
+
+
+def unconstrained_time_optimal(guess=(1.0, 2.1, 3.2, 4.2)):
+    """
+    Solve the rest-to-rest bang-bang move 0 -> 1 of the benchmark.
+
+    Three switches (+, -, +, -) and tf: four unknowns, four terminal
+    conditions x(tf) = [1, 1, 0, 0].  Returns (t1, t2, t3, tf).
+    """
+    A, B = two_mass()
+
+    def residual(p):
+        return bang_bang_final_state(p, A, B, np.zeros(4)) - TARGET
+
+    sol, info, ier, msg = scipy.optimize.fsolve(residual, guess, xtol=1e-13,
+                                                full_output=True)
+    assert ier == 1, msg
+    assert np.abs(residual(sol)).max() < 1e-10
+    return sol
+
+
+# -- mode energies for the minimax checks -----------------------------------------
+def mode_energy_terms(M, K, state, q_target, pseudo_spring):
+    """
+    Return the paper's Eq. 43 coordinates (a, b) of every mode at a state.
+
+    Modes from scipy.linalg.eigh(K, M) (mass-normalized, V'MV = I);
+    a = etadot / sqrt 2, b = omega (eta - eta_f) / sqrt 2 with omega^2 = kp
+    on rigid-body modes (Eq. 42a).  Mode energy is a^2 + b^2.
+    """
+    n = M.shape[0]
+    lam, V = scipy.linalg.eigh(K, M)
+    rigid = lam <= 1e-9 * np.abs(lam).max()
+    stiff = np.where(rigid, pseudo_spring, lam)
+    eta = V.T @ M @ (state[:n] - q_target)
+    etad = V.T @ M @ state[n:]
+    return etad / np.sqrt(2.0), np.sqrt(stiff) * eta / np.sqrt(2.0)
+
+
+# -- plain-data specs -------------------------------------------------------
+def set_path(data, path, value):
+    """
+    Return a deep copy of ``data`` with ``path`` set (or deleted).
+
+    ``path`` is a tuple of keys and indices; ``value`` DELETE removes it.
+    """
+    out = copy.deepcopy(data)
+    node = out
+    for key in path[:-1]:
+        node = node[key]
+    if value is DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return out
+
+
+DELETE = object()

@@ -1,0 +1,162 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+The minimax design (paper section 5) checked by independent simulation.
+
+At the five sampled stiffnesses (k = 0.7 ... 1.3, section 6) the objective
+F must equal the worst sampled |x1 - x2| / delta, and every mode's residual
+energy (modes from scipy.linalg.eigh(K, M), rigid mode with the
+pseudo-spring kp, Eqs. 42-43) must lie inside the eps polygon.  Over the
+whole k range the minimax worst deflection must beat the nonrobust and
+robust designs (paper Fig. 9).
+"""
+
+import re
+
+from builders import (DEFLECTION, DELTA, fine_states, K_HIGH, K_LOW,
+                      K_SAMPLES, mode_energy_terms, sample_states,
+                      two_mass)
+import numpy as np
+import pytest
+import scipy.optimize
+
+from shaper_ros import paper
+from shaper_ros.design import design, minimax_lp, parameter_samples
+
+SAMPLES = np.linspace(K_LOW, K_HIGH, K_SAMPLES)   # section 6: five samples
+M2 = np.eye(2)
+Q_TARGET = np.ones(2)
+
+
+def _stiffness(k):
+    return np.array([[k, -k], [-k, k]])
+
+
+def _minimax(minimax1, minimax2, name):
+    return {'minimax1': minimax1, 'minimax2': minimax2}[name]
+
+
+def test_samples_are_the_papers(minimax1):
+    got = [v['k1'] for v in parameter_samples(minimax1.spec)]
+    assert got == pytest.approx(SAMPLES.tolist(), abs=1e-12)
+
+
+@pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
+def test_objective_is_worst_sampled_output(minimax1, minimax2, name):
+    r = _minimax(minimax1, minimax2, name)
+    prof = r.raw_profile
+    worst = 0.0
+    for k in SAMPLES:
+        A, B = two_mass(k=k)
+        X = sample_states(A, B, prof.values, prof.sample_time, np.zeros(4))
+        worst = max(worst, np.abs(X @ DEFLECTION).max())
+    # Eq. 29: -F <= Lx <= F at every sample of every sampled plant, F as a
+    # fraction of the limit; at the optimum some sample is on it
+    assert r.objective == pytest.approx(worst / DELTA, rel=1e-6)
+
+
+@pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
+def test_worst_case_output_in_continuous_time(minimax1, minimax2, name):
+    r = _minimax(minimax1, minimax2, name)
+    prof = r.raw_profile
+    peaks = {}
+    for k in SAMPLES:
+        A, B = two_mass(k=k)
+        _, X, _ = fine_states(A, B, prof.values, prof.sample_time,
+                              np.zeros(4), 32)
+        peaks[k] = np.abs(X @ DEFLECTION).max()
+    k_worst = max(peaks, key=peaks.get)
+    # the reported worst case is the continuous-time peak over the samples
+    # (32 points per interval: grid error ~ 1e-7 of the peak)
+    assert r.worst_case_output == pytest.approx(peaks[k_worst], rel=1e-5)
+    assert r.worst_case_output >= r.objective * DELTA * (1 - 1e-9)
+    # the worst case is on the sampled plant named
+    assert peaks[r.worst_case_parameter['k1']] == pytest.approx(
+        peaks[k_worst], rel=1e-4)
+
+
+def _polygon_excess(profile, eps, kp=0.7):
+    """Return max over samples and modes of (|a| + |b|) / eps, and sqrt(E)."""
+    worst_poly = worst_circle = 0.0
+    for k in SAMPLES:
+        A, B = two_mass(k=k)
+        X = sample_states(A, B, profile.values, profile.sample_time,
+                          np.zeros(4))
+        a, b = mode_energy_terms(M2, _stiffness(k), X[-1], Q_TARGET, kp)
+        worst_poly = max(worst_poly, (np.abs(a) + np.abs(b)).max() / eps)
+        worst_circle = max(worst_circle, np.sqrt(a ** 2 + b ** 2).max() / eps)
+    return worst_poly, worst_circle
+
+
+@pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
+def test_mode_energies_within_eps_at_samples(minimax1, minimax2, name):
+    r = _minimax(minimax1, minimax2, name)
+    eps = r.spec.design.energy_tolerance
+    assert eps == {'minimax1': 0.03, 'minimax2': 0.005}[name]
+    poly, circle = _polygon_excess(r.raw_profile, eps)
+    # Eq. 43: |a +- b| <= eps, i.e. |a| + |b| <= eps, for every mode
+    assert poly <= 1 + 1e-6
+    # so the inscribed polygon keeps sqrt(mode energy) <= eps
+    assert circle <= 1 + 1e-6
+    # and the tolerance binds (the LP trades energy for deflection)
+    assert poly >= 0.99
+
+
+@pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
+def test_delivered_minimax_profile_keeps_energy_tolerance(minimax1,
+                                                          minimax2, name):
+    # The profile handed to the user (post-processed) must still meet the
+    # spec's energy_tolerance at the sampled plants (0.1 % slack).
+    r = _minimax(minimax1, minimax2, name)
+    poly, circle = _polygon_excess(r.profile, r.spec.design.energy_tolerance)
+    assert circle <= 1 + 1e-3
+    assert poly <= 1 + 1e-3
+
+
+@pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
+def test_minimax_beats_nonrobust_and_robust_over_the_range(table1_sweeps,
+                                                           name):
+    # paper Fig. 9 and Table 1: the minimax worst |x1 - x2| over
+    # 0.7 <= k <= 1.3 is below both time-optimal designs'
+    worst = {n: d.max() for n, (_, d) in table1_sweeps.items()}
+    assert worst[name] < worst['robust'] < worst['nonrobust']
+    # Fig. 8 / Table 1: its worst residual energy is below the robust one
+    energy = {n: e.max() for n, (e, _) in table1_sweeps.items()}
+    assert energy[name] < energy['robust'] < energy['nonrobust']
+
+
+def test_minimax_lp_solved_by_linprog():
+    # the project's minimax LP (Eqs. 28-52), solved by scipy's HiGHS
+    # interface, has the optimum the design reports (N = 100, short)
+    spec = paper.benchmark_spec('minimax', 'mm_small', intervals=100,
+                                final_time=6.6, **paper.MINIMAX1)
+    result = design(spec)
+    assert result.status == 'optimal', result.message
+    dlp = minimax_lp(spec, 6.6, 100, parameter_samples(spec))
+    res = scipy.optimize.linprog(**dlp.lp.to_linprog())
+    assert res.status == 0, res.message
+    assert res.x[dlp.scalar] == pytest.approx(result.objective, rel=1e-6)
+
+
+def test_infeasible_eps_reports_a_feasible_one():
+    # eps = 1e-5 cannot be met at N = 100 in 6.6 s: 'infeasible' (not
+    # solver trouble); the message's claimed smallest feasible eps must be
+    # right: 2 % above it designs, 2 % below it does not.
+    base = {'intervals': 100, 'final_time': 6.6, 'pseudo_spring': 0.7}
+    tight = design(paper.benchmark_spec('minimax', 'mm_tight',
+                                        energy_tolerance=1e-5, **base))
+    assert tight.status == 'infeasible', tight.message
+    assert 'eps' in tight.message
+    found = re.search(r'smallest feasible eps is about ([0-9.eE+-]+)',
+                      tight.message)
+    assert found, tight.message
+    eps_min = float(found.group(1))
+    above = design(paper.benchmark_spec('minimax', 'mm_above',
+                                        energy_tolerance=1.02 * eps_min,
+                                        **base))
+    below = design(paper.benchmark_spec('minimax', 'mm_below',
+                                        energy_tolerance=0.98 * eps_min,
+                                        **base))
+    assert above.status == 'optimal', above.message
+    assert below.status == 'infeasible', below.message
