@@ -15,8 +15,8 @@ The paper bisects on tf with a feasibility LP.  Here the LP
 large a fraction of the move can be made in tf under all limits; the move
 is feasible iff gamma >= 1, and ``log gamma`` is smooth in ``log tf``, so a
 safeguarded secant finds the crossing in a few solves.  The search runs on
-a ladder of resolutions (N/3, then steps of 6 down to a dozen or so
-intervals): each coarse level predicts the root and its slope for the
+a ladder of resolutions (steps of 6 down to a few dozen intervals, with an
+extra N/3 level for N >= 1000): each coarse level predicts the root and its slope for the
 next, so the finest level typically needs two to four solves,
 warm-started from each other.  The final bracket ``[tf_lo, tf_hi]`` is certified at the requested
 N: gamma(tf_lo) < 1 and gamma(tf_hi) >= 1, with a relative width at most
@@ -47,6 +47,7 @@ Progress = Callable[[str], None]
 # fewest intervals of the coarsest.
 _LEVEL_RATIO = 6
 _MIN_LEVEL = 24
+_CLOSE_LEVEL = 1000
 # Verification of answers by exact simulation, relative to the move / limit.
 _VERIFY_TOL = 1e-5
 
@@ -363,11 +364,11 @@ def _levels(spec: DesignSpec, guess: float) -> list[int]:
     N = spec.design.intervals
     omega = float(spec.plant.modes().frequencies.max())
     floor = max(_MIN_LEVEL, int(math.ceil(1.5 * omega * guess)))
-    # the level just below N is N/3: its root predicts N's within the
-    # tolerance, so the finest level needs only the two solves that
-    # straddle the prediction; coarser levels step by 6
+    # for large N the level just below is N/3: its root predicts N's within
+    # the tolerance, so the (costly) finest level needs only the two solves
+    # that straddle the prediction; otherwise levels step by 6
     levels = [N]
-    if N // 3 >= floor:
+    if N >= _CLOSE_LEVEL and N // 3 >= floor:
         levels.insert(0, N // 3)
     while levels[0] // _LEVEL_RATIO >= floor:
         levels.insert(0, levels[0] // _LEVEL_RATIO)
