@@ -46,6 +46,9 @@ setup(
             'shaper-reproduce = shaper_ros.cli.reproduce:main',
             'shaper-bench = shaper_ros.cli.bench:main',
             'shaper-demo = shaper_ros.cli.demo:main',
+            'shaper-bench-timer = shaper_ros.cli.bench_timer:main',
+            'shaper_node = shaper_ros.nodes.shaper_node:main',
+            'plant_simulator = shaper_ros.nodes.plant_simulator:main',
         ],
     },
 )

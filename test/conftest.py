@@ -16,6 +16,10 @@ import os
 # default thread pool makes a 5x5 scipy.linalg.expm take ~8 ms instead of
 # ~0.03 ms whenever another process is busy (the results are the same).
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+# ROS 2 over loopback only, on a domain of this run's own (set before rclpy
+# loads; node processes inherit it).
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 120))
 
 from pathlib import Path  # noqa: E402
 
@@ -127,3 +131,13 @@ def three_mass_robust(three_mass_spec):
 def three_mass_time_optimal(three_mass_spec):
     """Design the three-mass chain time-optimally (nonrobust)."""
     return _designed(three_mass_spec.with_design(method='time_optimal'))
+
+
+@pytest.fixture(scope='session')
+def ros():
+    """Initialize rclpy once; shut it down after the session."""
+    import rclpy
+    if not rclpy.ok():
+        rclpy.init()
+    yield
+    rclpy.try_shutdown()

@@ -74,3 +74,46 @@ def test_every_config_file_is_a_valid_spec():
         data = yaml.safe_load(path.read_text())
         if 'plant' in data:              # design specs (not ROS params)
             assert load_spec(path).name == path.stem
+
+
+def test_readme_documents_every_node_parameter():
+    from shaper_ros.nodes.params import SPEC_PARAMETERS
+    from shaper_ros.nodes.plant_simulator import SIM_PARAMETERS
+    from shaper_ros.nodes.shaper_node import NODE_PARAMETERS
+    text = (ROOT / 'README.md').read_text()
+    for p in SPEC_PARAMETERS + NODE_PARAMETERS + SIM_PARAMETERS:
+        assert f'| `{p.name}` |' in text, p.name
+
+
+def test_shaper_params_file_is_the_benchmark():
+    from shaper_ros.nodes.params import parameters_from_spec
+    data = yaml.safe_load((ROOT / 'config' / 'shaper.yaml').read_text())
+    params = data['/**']['ros__parameters']
+    expected = parameters_from_spec(paper.BENCHMARK)
+    for key, value in expected.items():
+        if value == []:
+            # empty arrays are left out of the file (the default is empty;
+            # rcl's YAML parser cannot type an empty list)
+            assert key not in params
+            continue
+        assert params[key] == value, key
+
+
+@pytest.mark.parametrize('name', ['paper_nonrobust', 'paper_robust',
+                                  'paper_minimax1', 'three_mass_damped'])
+def test_parameters_round_trip_specs(name):
+    from shaper_ros.design import spec_from_dict
+    from shaper_ros.nodes.params import (parameters_from_spec,
+                                         SPEC_PARAMETERS, spec_data)
+    spec = load_spec(ROOT / 'config' / f'{name}.yaml')
+    values = {p.name: p.default for p in SPEC_PARAMETERS}
+    values['uncertainty.parameter'] = ''
+    values.update(parameters_from_spec(spec.to_dict()))
+    again = spec_from_dict(spec_data(values, spec.name))
+    assert again.plant.describe() == spec.plant.describe()
+    assert again.design == spec.design
+    assert again.uncertainty == spec.uncertainty
+    assert [c.name for c in again.constraints] == \
+        [c.name for c in spec.constraints]
+    for a, b in zip(again.constraints, spec.constraints):
+        assert list(a.row) == list(b.row) and a.upper == b.upper

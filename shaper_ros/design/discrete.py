@@ -131,3 +131,49 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
     for k in range(N):
         X[k + 1] = G @ X[k] + drive[k]
     return X
+
+
+class Propagator:
+    """
+    Exact ZOH steps of one model for arbitrary, mostly short, intervals.
+
+    ``step(dt)`` equals :func:`zoh` (to rounding).  Intervals short enough
+    that ``||[A B; 0 0]|| dt <= 0.05`` use a ninth-order Taylor polynomial
+    of the matrix exponential, whose truncation error (below 0.05^10/10!,
+    3e-20) is under the rounding of the result, for a fraction of the cost
+    of a general ``expm``; longer ones fall back to ``expm``.  The simulator
+    node steps between force events at kilohertz rates with it.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+        System matrix.
+    B : ndarray, shape (r,)
+        Input vector.
+
+    """
+
+    _ORDER = 9
+    _SMALL = 0.05
+
+    def __init__(self, A: np.ndarray, B: np.ndarray) -> None:
+        r = A.shape[0]
+        self.A = np.array(A, float)
+        self.B = np.array(B, float)
+        self._M = np.zeros((r + 1, r + 1))
+        self._M[:r, :r] = self.A
+        self._M[:r, r] = self.B
+        self._norm = float(np.abs(self._M).sum(axis=0).max())
+        self._r = r
+        self._eye = np.eye(r + 1)
+
+    def step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (G, H) for a hold of ``dt`` seconds."""
+        if self._norm * dt > self._SMALL:
+            return zoh(self.A, self.B, dt)
+        X = self._M * dt
+        E = self._eye + X / self._ORDER
+        for k in range(self._ORDER - 1, 0, -1):
+            E = self._eye + (X @ E) / k
+        r = self._r
+        return E[:r, :r], E[:r, r]

@@ -1,0 +1,311 @@
+"""
+ROS parameters that mirror the design spec, and their conversion.
+
+ROS parameters are flat scalars and arrays, so the spec's nested keys
+become dotted names and its lists of rows become flattened arrays:
+
+=============================  =============================================
+parameter                      spec
+=============================  =============================================
+plant.masses, .springs,        plant: {masses, springs, dampers, force_on}
+plant.dampers, .force_on
+plant.M, .K, .C, .D            plant: {M, K, C, D}, row-major, used when
+                               plant.M is not empty
+move.from, move.to             move: {from, to}
+input_limit                    input_limit
+constraints.names              constraints[i].name
+constraints.outputs            constraints[i].output, concatenated rows
+constraints.limits             constraints[i].limit (symmetric)
+constraints.objective          constraints[i].objective (empty: all true)
+design.*                       design: {...}; final_time 0 means unset
+uncertainty.parameter, .low,   uncertainty (parameter '' means none)
+.high, .samples
+=============================  =============================================
+
+This module has no ROS import: the nodes declare the parameters from
+:data:`SPEC_PARAMETERS` and convert with :func:`spec_data`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Mapping
+
+from ..design.errors import SpecError
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """
+    One declared parameter.
+
+    Attributes
+    ----------
+    name : str
+        Dotted parameter name.
+    default : object
+        Default value (its Python type sets the ROS type; see ``kind``).
+    kind : str
+        ``double``, ``integer``, ``bool``, ``string``, ``double_array``,
+        ``bool_array`` or ``string_array``.
+    description : str
+        Text of the parameter descriptor, with units.
+    low, high : float or None
+        Range enforced by the descriptor (scalars).
+
+    """
+
+    name: str
+    default: Any
+    kind: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+
+
+def _p(name, default, kind, description, low=None, high=None) -> ParamInfo:
+    return ParamInfo(name, default, kind, description, low, high)
+
+
+PLANT_PARAMETERS: tuple[ParamInfo, ...] = (
+    _p('plant.masses', [1.0, 1.0], 'double_array',
+       'masses of a chain plant (kg), numbered from 1'),
+    _p('plant.springs', [1.0], 'double_array',
+       'chain springs between neighbours (N/m), named k1, k2, ...'),
+    _p('plant.dampers', [], 'double_array',
+       'chain dampers between neighbours (N s/m), named c1, c2, ...'),
+    _p('plant.force_on', 1, 'integer', 'mass the force acts on (1-based)',
+       1, 1000),
+    _p('plant.M', [], 'double_array',
+       'full mass matrix, row-major (kg); if set, M/K/C/D replace the chain'),
+    _p('plant.K', [], 'double_array', 'full stiffness matrix, row-major '
+       '(N/m)'),
+    _p('plant.C', [], 'double_array', 'full damping matrix, row-major '
+       '(N s/m); empty: none'),
+    _p('plant.D', [], 'double_array', 'force distribution over the masses; '
+       'empty: mass 1'),
+)
+
+SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
+    _p('move.from', [0.0, 0.0], 'double_array', 'start rest position (m)'),
+    _p('move.to', [1.0, 1.0], 'double_array', 'target rest position (m)'),
+    _p('input_limit', 1.0, 'double', 'force limit u_max (N)', 1e-9, 1e9),
+    _p('constraints.names', ['deflection'], 'string_array',
+       'names of the output limits'),
+    _p('constraints.outputs', [1.0, -1.0, 0.0, 0.0], 'double_array',
+       'output rows L over [positions, velocities], concatenated'),
+    _p('constraints.limits', [0.15], 'double_array',
+       'symmetric limit of each output (m or m/s)'),
+    _p('constraints.objective', [], 'bool_array',
+       'minimax: which outputs are minimized (empty: all)'),
+    _p('design.method', 'time_optimal', 'string',
+       'time_optimal | robust | minimax'),
+    _p('design.intervals', 500, 'integer', 'ZOH intervals N', 10, 200000),
+    _p('design.final_time', 0.0, 'double',
+       'minimax maneuver time N Ts (s); 0: unset', 0.0, 1e6),
+    _p('design.energy_tolerance', 0.03, 'double',
+       'minimax: eps on sqrt(mode residual energy) (sqrt J)', 1e-12, 1e6),
+    _p('design.pseudo_spring', 0.7, 'double',
+       'minimax: pseudo-spring kp of rigid modes (1/s^2)', 1e-12, 1e6),
+    _p('design.polygon_sides', 4, 'integer', 'minimax: energy polygon sides',
+       3, 64),
+    _p('design.time_tolerance', 2e-5, 'double',
+       'relative width of the final-time bracket', 1e-12, 0.01),
+    _p('design.oversample', 1, 'integer',
+       'output limits imposed at this many points per interval', 1, 64),
+    _p('design.postprocess', True, 'bool',
+       'replace chattering on active limits by the holding input'),
+    _p('design.solver', 'auto', 'string', 'auto | simplex | ipm (HiGHS)'),
+    _p('design.time_limit', 120.0, 'double', 'seconds per LP solve',
+       0.01, 1e6),
+    _p('uncertainty.parameter', 'k1', 'string',
+       "uncertain spring/damper name (k1, c1; K or C for matrices); '' none"),
+    _p('uncertainty.low', 0.7, 'double', 'lower end of the parameter range',
+       0.0, 1e12),
+    _p('uncertainty.high', 1.3, 'double', 'upper end of the parameter range',
+       0.0, 1e12),
+    _p('uncertainty.samples', 5, 'integer', 'minimax samples over the range',
+       1, 10000),
+)
+
+
+def _square(key: str, flat: list, n: int | None = None) -> list:
+    size = len(flat)
+    side = int(round(math.sqrt(size)))
+    if side * side != size or side == 0 or (n is not None and side != n):
+        want = f'{n * n} numbers ({n}x{n})' if n else 'n*n numbers'
+        raise SpecError(key, f'a row-major square matrix of {want}', flat)
+    return [list(flat[i * side:(i + 1) * side]) for i in range(side)]
+
+
+def plant_data(p: Mapping[str, Any]) -> dict:
+    """
+    Return the spec's ``plant`` section from parameter values.
+
+    Raises
+    ------
+    SpecError
+        Keys are the parameter names (``plant.M`` ...).
+
+    """
+    if p.get('plant.M'):
+        M = _square('plant.M', list(p['plant.M']))
+        n = len(M)
+        data = {'M': M, 'K': _square('plant.K', list(p.get('plant.K') or []),
+                                     n)}
+        if p.get('plant.C'):
+            data['C'] = _square('plant.C', list(p['plant.C']), n)
+        if p.get('plant.D'):
+            data['D'] = list(p['plant.D'])
+        return data
+    return {'masses': list(p.get('plant.masses') or []),
+            'springs': list(p.get('plant.springs') or []),
+            'dampers': list(p.get('plant.dampers') or []),
+            'force_on': p.get('plant.force_on', 1)}
+
+
+def spec_data(p: Mapping[str, Any], name: str = 'shaper') -> dict:
+    """
+    Return spec plain data (for ``spec_from_dict``) from parameters.
+
+    Parameters
+    ----------
+    p : mapping
+        Parameter name to value (all of :data:`SPEC_PARAMETERS`).
+    name : str
+        Spec name.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    SpecError
+        When the flattened arrays do not split into rows.
+
+    """
+    plant = plant_data(p)
+    n = len(plant['M']) if 'M' in plant else len(plant['masses'])
+    names = list(p['constraints.names'])
+    outputs = list(p['constraints.outputs'])
+    limits = list(p['constraints.limits'])
+    objective = list(p.get('constraints.objective') or [])
+    r = 2 * n
+    if len(outputs) != r * len(names):
+        raise SpecError('constraints.outputs', f'{len(names)} row(s) of {r} '
+                        f'numbers (one per name in constraints.names)',
+                        outputs)
+    if len(limits) != len(names):
+        raise SpecError('constraints.limits', f'{len(names)} limit(s), one '
+                        'per name in constraints.names', limits)
+    if objective and len(objective) != len(names):
+        raise SpecError('constraints.objective', f'empty or {len(names)} '
+                        'booleans', objective)
+    constraints = []
+    for i, cname in enumerate(names):
+        item = {'name': cname, 'output': outputs[i * r:(i + 1) * r],
+                'limit': limits[i]}
+        if objective:
+            item['objective'] = bool(objective[i])
+        constraints.append(item)
+    design = {k.split('.', 1)[1]: p[k] for k in p if k.startswith('design.')}
+    if not design.get('final_time'):
+        design.pop('final_time', None)
+    data = {'name': name, 'plant': plant,
+            'move': {'from': list(p['move.from']), 'to': list(p['move.to'])},
+            'input_limit': p['input_limit'], 'constraints': constraints,
+            'design': design}
+    if p.get('uncertainty.parameter'):
+        data['uncertainty'] = {'parameter': p['uncertainty.parameter'],
+                               'low': p['uncertainty.low'],
+                               'high': p['uncertainty.high'],
+                               'samples': p['uncertainty.samples']}
+    return data
+
+
+def parameters_from_spec(data: Mapping[str, Any]) -> dict:
+    """
+    Return parameter values that reproduce a spec (inverse of spec_data).
+
+    Parameters
+    ----------
+    data : mapping
+        Spec plain data (as in a YAML spec; assumed valid).
+
+    Returns
+    -------
+    dict
+        Only the parameters the spec sets; symmetric limits only.
+
+    """
+    out: dict[str, Any] = {}
+    plant = data['plant']
+    if 'M' in plant:
+        for key in ('M', 'K', 'C'):
+            if key in plant:
+                out[f'plant.{key}'] = [float(v) for row in plant[key]
+                                       for v in row]
+        if 'D' in plant:
+            out['plant.D'] = [float(v) for v in plant['D']]
+    else:
+        out['plant.masses'] = [float(v) for v in plant['masses']]
+        for key in ('springs', 'dampers'):
+            values = plant.get(key) or []
+            if any(isinstance(v, Mapping) for v in values):
+                raise SpecError(f'plant.{key}', 'plain numbers (chain '
+                                'neighbours) to map to ROS parameters',
+                                values)
+            out[f'plant.{key}'] = [float(v) for v in values]
+        out['plant.force_on'] = int(plant.get('force_on', 1))
+    out['move.from'] = [float(v) for v in data['move']['from']]
+    out['move.to'] = [float(v) for v in data['move']['to']]
+    out['input_limit'] = float(data['input_limit'])
+    cons = data.get('constraints') or []
+    for c in cons:
+        if isinstance(c['limit'], (list, tuple)):
+            raise SpecError('constraints.limits', 'symmetric limits to map '
+                            'to ROS parameters', c['limit'])
+    out['constraints.names'] = [str(c.get('name', f'output{i + 1}'))
+                                for i, c in enumerate(cons)]
+    out['constraints.outputs'] = [float(v) for c in cons for v in c['output']]
+    out['constraints.limits'] = [float(c['limit']) for c in cons]
+    if any('objective' in c for c in cons):
+        out['constraints.objective'] = [bool(c.get('objective', True))
+                                        for c in cons]
+    kinds = {p.name: p.kind for p in SPEC_PARAMETERS}
+    for key, value in (data.get('design') or {}).items():
+        name = f'design.{key}'
+        out[name] = float(value) if kinds.get(name) == 'double' else value
+    unc = data.get('uncertainty')
+    if isinstance(unc, (list, tuple)):
+        if len(unc) != 1:
+            raise SpecError('uncertainty', 'a single parameter to map to '
+                            'ROS parameters', unc)
+        unc = unc[0]
+    if unc:
+        out['uncertainty.parameter'] = unc['parameter']
+        out['uncertainty.low'] = float(unc['low'])
+        out['uncertainty.high'] = float(unc['high'])
+        out['uncertainty.samples'] = int(unc.get('samples', 5))
+    return out
+
+
+def parameter_for_key(key: str) -> str:
+    """
+    Return the parameter name a SpecError key refers to.
+
+    ``plant.masses[1]`` -> ``plant.masses``; ``constraints[0].limit`` ->
+    ``constraints.limits``; ``uncertainty.low`` -> ``uncertainty.low``.
+    """
+    base = key.split('[', 1)[0]
+    if base == 'constraints' and '].' in key:
+        field = key.split('].', 1)[1].split('[', 1)[0]
+        return {'output': 'constraints.outputs', 'limit': 'constraints.limits',
+                'name': 'constraints.names',
+                'objective': 'constraints.objective'}.get(field,
+                                                          'constraints.names')
+    if base.startswith('plant.') and base.count('.') > 1:
+        base = '.'.join(base.split('.')[:2])
+    return base

@@ -1,0 +1,415 @@
+"""
+The shaper node: publishes a designed force profile, redesigns on request.
+
+Topics (node name ``shaper`` by default):
+
+- ``force`` (std_msgs/Float64) at ``publish_rate``: the profile's force at
+  the time elapsed since ``~/start`` (a late tick reads the profile at the
+  true elapsed time, so it never stretches it); zero when idle.
+- ``~/profile`` (std_msgs/Float64MultiArray, latched): the profile in
+  service, a 2 x (N + 1) array, row ``time`` (s) then row ``force`` (N),
+  the force held from each time to the next (last force 0 at N Ts).
+- ``~/design_report`` (diagnostic_msgs/DiagnosticStatus, latched): method,
+  final time, sample time, predicted max output and residual energy, solve
+  time, and the whole report as JSON (key ``report_json``).
+- ``~/events`` (std_msgs/String, JSON): ``start``, ``complete``, ``stop``
+  and ``profile`` events with the maneuver and profile numbers.
+
+Services (std_srvs/Trigger): ``~/redesign`` designs from the current
+parameters in a worker process (the old profile stays in service if that
+fails; a new one takes effect at the next start), ``~/start``, ``~/stop``.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures.process import BrokenProcessPool
+import json
+import math
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from rclpy.task import Future
+from std_msgs.msg import (Float64, Float64MultiArray, MultiArrayDimension,
+                          String)
+from std_srvs.srv import Trigger
+
+from . import common
+from .params import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
+from .worker import make_pool, run_design
+from ..design.errors import SpecError
+from ..design.force_profile import Profile
+from ..design.spec import METHODS, SOLVERS, spec_from_dict
+
+NODE_PARAMETERS = (
+    ParamInfo('profile_file', '', 'string',
+              'CSV written by shaper-design to serve instead of designing'),
+    ParamInfo('publish_rate', 500.0, 'double', 'force publishing rate (Hz)',
+              1.0, 10000.0),
+    ParamInfo('autostart', False, 'bool',
+              'start a maneuver as soon as the first profile is ready'),
+)
+SPEC_NAMES = tuple(p.name for p in SPEC_PARAMETERS)
+
+
+class ShaperNode(Node):
+    """Serve a designed force profile and redesign it on request."""
+
+    def __init__(self, node_name: str = 'shaper', pool=None,
+                 **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self._lock = threading.RLock()
+        self._declaring = True
+        common.declare(self, SPEC_PARAMETERS + NODE_PARAMETERS)
+        self._declaring = False
+        self.add_pre_set_parameters_callback(common.coerce_numbers(self))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._applied)
+
+        self._force_pub = self.create_publisher(Float64, 'force',
+                                                common.STREAM)
+        self._profile_pub = self.create_publisher(
+            Float64MultiArray, '~/profile', common.LATCHED)
+        self._report_pub = self.create_publisher(
+            DiagnosticStatus, '~/design_report', common.LATCHED)
+        self._event_pub = self.create_publisher(String, '~/events',
+                                                common.EVENTS)
+
+        # profile in service, profile waiting for the next start
+        self._profile: Profile | None = None
+        self._values: list[float] = []
+        self._report: dict | None = None
+        self._pending: tuple[Profile, dict] | None = None
+        self._profile_id = 0
+        self._maneuver = 0
+        self._running = False
+        self._t_start = 0.0
+        self._designing = False
+
+        self._own_pool = pool is None
+        self._pool = pool or make_pool()
+        self._timer = None
+        self._make_timer()
+        # The force stream has a thread of its own (common.PeriodicThread);
+        # the executor serves requests on one thread (rclpy's multi-threaded
+        # executor starves timers, ros2/rclpy#1223).  The redesign is a
+        # coroutine that waits for the worker process, in a callback group
+        # of its own (a pending coroutine holds its group), and a guard
+        # condition wakes the executor when the design is done.
+        self._wake = self.create_guard_condition(lambda: None)
+        self.create_service(Trigger, '~/redesign', self._on_redesign,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/stop', self._on_stop)
+        self._initial = threading.Thread(target=self._initial_design,
+                                         daemon=True)
+        self._initial.start()
+
+    # -- parameters -----------------------------------------------------
+    def spec_parameters(self) -> dict:
+        """Return the spec parameters' current values."""
+        return common.values(self, SPEC_NAMES)
+
+    def _validate(self, params: list) -> object:
+        if self._declaring:
+            return common.accept()
+        changed = {p.name: p.value for p in params}
+        for name, value in changed.items():
+            if name == 'design.method' and value not in METHODS:
+                return common.reject(f'design.method: expected '
+                                     f'{" | ".join(METHODS)}, got {value!r}')
+            if name == 'design.solver' and value not in SOLVERS:
+                return common.reject(f'design.solver: expected '
+                                     f'{" | ".join(SOLVERS)}, got {value!r}')
+            if name == 'profile_file' and value:
+                try:
+                    Profile.from_csv(value)
+                except SpecError as exc:
+                    return common.reject(str(exc))
+        candidate = self.spec_parameters()
+        candidate.update({k: (list(v) if isinstance(v, (list, tuple))
+                              or hasattr(v, 'tolist') else v)
+                          for k, v in changed.items() if k in SPEC_NAMES})
+        try:
+            spec_from_dict(spec_data(candidate, self.get_name()))
+        except SpecError as exc:
+            key = parameter_for_key(exc.key)
+            if any(n == key or n.startswith(key + '.') or key.startswith(n)
+                   for n in changed):
+                return common.reject(str(exc))
+            # the value itself is fine; another parameter has to follow
+            # (e.g. move.from after a change of plant.masses)
+            self.get_logger().warning(
+                f'accepted {sorted(changed)}, but the spec is not '
+                f'consistent yet: {exc}; set the related parameters before '
+                '~/redesign')
+        return common.accept()
+
+    def _applied(self, params: list) -> None:
+        if any(p.name == 'publish_rate' for p in params):
+            self._make_timer()
+
+    def _make_timer(self) -> None:
+        rate = float(self.get_parameter('publish_rate').value)
+        if self._timer is None:
+            self._timer = common.PeriodicThread(rate, self._tick, 'force')
+            self._timer.start()
+        else:
+            self._timer.set_rate(rate)
+
+    # -- publishing -------------------------------------------------------
+    def _force_now(self, now: float) -> float:
+        """Return the force at monotonic time ``now`` (lock held)."""
+        if not self._running:
+            return 0.0
+        elapsed = now - self._t_start
+        k = int(elapsed / self._profile.sample_time)
+        if k >= len(self._values):
+            self._running = False
+            self._event('complete')
+            self._install_pending()
+            return 0.0
+        return self._values[max(k, 0)]
+
+    def _tick(self) -> None:
+        with self._lock:
+            value = self._force_now(time.monotonic())
+        self._force_pub.publish(Float64(data=value))
+
+    def _event(self, kind: str, **extra) -> None:
+        data = {'event': kind, 'maneuver': self._maneuver,
+                'profile': self._profile_id,
+                'stamp': self.get_clock().now().nanoseconds * 1e-9, **extra}
+        self._event_pub.publish(String(data=json.dumps(data)))
+
+    def _install(self, profile: Profile, report: dict) -> None:
+        """Put a profile in service and publish it (lock held)."""
+        self._profile = profile
+        self._values = [float(v) for v in profile.values]
+        self._report = report
+        self._profile_id += 1
+        self._publish_profile(profile)
+        self._publish_report(report)
+        self._event('profile', final_time=profile.final_time,
+                    method=report.get('method'))
+
+    def _install_pending(self) -> None:
+        if self._pending is not None:
+            self._install(*self._pending)
+            self._pending = None
+
+    def _publish_profile(self, profile: Profile) -> None:
+        n = profile.intervals + 1
+        msg = Float64MultiArray()
+        msg.layout.dim = [
+            MultiArrayDimension(label='time_s,force_N', size=2, stride=2 * n),
+            MultiArrayDimension(label='sample', size=n, stride=n)]
+        times = [k * profile.sample_time for k in range(n)]
+        msg.data = times + [float(v) for v in profile.values] + [0.0]
+        self._profile_pub.publish(msg)
+
+    def _publish_report(self, report: dict) -> None:
+        keys = ('method', 'status', 'final_time', 'sample_time', 'intervals',
+                'max_output', 'residual_energy', 'solve_seconds', 'name')
+        msg = DiagnosticStatus(level=DiagnosticStatus.OK,
+                               name=f'{self.get_name()}: design',
+                               message=str(report.get('message', '')))
+        msg.values = [KeyValue(key=k, value=_text(report.get(k)))
+                      for k in keys]
+        msg.values.append(KeyValue(key='profile_id',
+                                   value=str(self._profile_id)))
+        msg.values.append(KeyValue(key='report_json',
+                                   value=json.dumps(report, default=str)))
+        self._report_pub.publish(msg)
+
+    # -- design -----------------------------------------------------------------
+    def _submit(self):
+        """
+        Submit a design of the current parameters to the worker process.
+
+        Returns
+        -------
+        concurrent.futures.Future or dict
+            The pending design, or a failure (bad spec, dead worker).
+
+        """
+        try:
+            data = spec_data(self.spec_parameters(), self.get_name())
+            spec_from_dict(data)
+        except SpecError as exc:
+            return {'ok': False, 'status': 'bad_spec', 'message': str(exc)}
+        profile_file = str(self.get_parameter('profile_file').value)
+        try:
+            return self._pool.submit(run_design, data, profile_file)
+        except BrokenProcessPool as exc:
+            self._pool = make_pool()
+            return {'ok': False, 'status': 'error',
+                    'message': f'the design worker died ({exc}); restarted'}
+
+    @staticmethod
+    def _outcome(future) -> dict:
+        try:
+            return future.result()
+        except BrokenProcessPool as exc:
+            return {'ok': False, 'status': 'error',
+                    'message': f'the design worker died ({exc})'}
+
+    def _accept_result(self, out: dict) -> str:
+        """Install or queue a successful design; return the news."""
+        p = out['profile']
+        profile = Profile(p['sample_time'], p['values'])
+        report = out['report']
+        with self._lock:
+            if self._running:
+                self._pending = (profile, report)
+                return ('designed; takes effect at the next ~/start (a '
+                        'maneuver is running)')
+            self._pending = None
+            self._install(profile, report)
+        return 'designed; in service'
+
+    def _initial_design(self) -> None:
+        # runs in its own thread: waiting here blocks nothing
+        with self._lock:
+            self._designing = True
+        try:
+            pending = self._submit()
+            out = pending if isinstance(pending, dict) else \
+                self._outcome(pending)
+        finally:
+            with self._lock:
+                self._designing = False
+        if not out['ok']:
+            self.get_logger().error(
+                f'initial design failed ({out["status"]}): '
+                f'{out["message"]}; no profile in service until a '
+                '~/redesign succeeds')
+            return
+        news = self._accept_result(out)
+        r = out['report']
+        self.get_logger().info(
+            f'{r.get("method")}: tf = {r.get("final_time"):.6g} s, max '
+            f'output {r.get("max_output"):.4g}: {news}')
+        if self.get_parameter('autostart').value:
+            ok, message = self.start()
+            self.get_logger().info(message)
+
+    async def _on_redesign(self, request, response):
+        # A coroutine: the executor keeps running the timer and the other
+        # services while the worker process designs.
+        with self._lock:
+            if self._designing:
+                response.success = False
+                response.message = 'a redesign is already running'
+                return response
+            self._designing = True
+        t0 = time.perf_counter()
+        try:
+            pending = self._submit()
+            if isinstance(pending, dict):
+                out = pending
+            else:
+                done = Future()
+
+                def finished(cf) -> None:
+                    done.set_result(cf)
+                    self._wake.trigger()
+                pending.add_done_callback(finished)
+                out = self._outcome(await done)
+        finally:
+            with self._lock:
+                self._designing = False
+        if not out['ok']:
+            response.success = False
+            response.message = (f'{out["status"]}: {out["message"]}; the '
+                                'previous profile stays in service')
+            self.get_logger().warning(f'redesign failed: {response.message}')
+            return response
+        news = self._accept_result(out)
+        r = out['report']
+        response.success = True
+        response.message = (f'{r.get("method")}: tf = '
+                            f'{r.get("final_time"):.6g} s, max output '
+                            f'{r.get("max_output"):.5g}, residual energy '
+                            f'{r.get("residual_energy"):.3g} J, '
+                            f'{time.perf_counter() - t0:.2f} s: {news}')
+        self.get_logger().info(f'redesign: {response.message}')
+        return response
+
+    # -- maneuvers ------------------------------------------------------------
+    def start(self) -> tuple[bool, str]:
+        """Start a maneuver with the profile in service."""
+        with self._lock:
+            if self._running:
+                return False, ('a maneuver is running; call ~/stop first or '
+                               'wait for it to complete')
+            self._install_pending()
+            if self._profile is None:
+                return False, ('no profile in service (the design failed or '
+                               'is still running)')
+            self._maneuver += 1
+            self._running = True
+            self._t_start = time.monotonic()
+            self._event('start', final_time=self._profile.final_time)
+            value = self._force_now(self._t_start)
+            tf = self._profile.final_time
+        # the first force goes out now, not at the next tick
+        self._force_pub.publish(Float64(data=value))
+        return True, f'maneuver {self._maneuver} started: {tf:.6g} s'
+
+    def stop(self) -> tuple[bool, str]:
+        """Abort the maneuver: the force goes to zero now."""
+        with self._lock:
+            was = self._running
+            self._running = False
+            if was:
+                elapsed = time.monotonic() - self._t_start
+                self._event('stop', elapsed=elapsed)
+        self._force_pub.publish(Float64(data=0.0))
+        return True, (f'maneuver {self._maneuver} stopped' if was
+                      else 'idle; force is zero')
+
+    def _on_start(self, request, response):
+        response.success, response.message = self.start()
+        return response
+
+    def _on_stop(self, request, response):
+        response.success, response.message = self.stop()
+        return response
+
+    @property
+    def running(self) -> bool:
+        """Return whether a maneuver is running."""
+        with self._lock:
+            return self._running
+
+    @property
+    def profile(self) -> Profile | None:
+        """Return the profile in service."""
+        with self._lock:
+            return self._profile
+
+    def destroy_node(self) -> None:
+        """Stop the force stream and the worker process too."""
+        if self._timer is not None:
+            self._timer.stop()
+        if self._own_pool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
+
+
+def _text(value) -> str:
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else 'nan'
+    return '' if value is None else str(value)
+
+
+def main(args=None) -> int:
+    """Run the shaper node (``ros2 run shaper_ros shaper_node``)."""
+    return common.spin(ShaperNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,99 @@
+"""
+Design work run in a separate process for the shaper node.
+
+A design is CPU-bound (HiGHS, numpy and the Python around them); run in a
+thread of the node it would hold the GIL long enough to stretch the
+publishing timer's periods to tens of milliseconds.  The shaper node submits
+:func:`run_design` to a single-process pool instead.  Everything crossing
+the process boundary is plain data.  No ROS import here.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+import time
+import traceback
+
+import numpy as np
+
+from ..design import design, evaluate, Profile, spec_from_dict
+from ..design.errors import SpecError
+
+
+def run_design(spec_data: dict, profile_file: str = '') -> dict:
+    """
+    Design (or load) a profile; return plain data.
+
+    Parameters
+    ----------
+    spec_data : dict
+        Spec plain data (``spec_from_dict``).
+    profile_file : str
+        If not empty, load this ``shaper-design`` CSV instead of designing;
+        the spec's plant still gives the predicted figures.
+
+    Returns
+    -------
+    dict
+        ``ok`` (bool), ``status``, ``message``; when ok also ``profile``
+        ({sample_time, values}) and ``report`` (the design report: method,
+        final_time, sample_time, intervals, max_output, residual_energy,
+        solve_seconds, ...).
+
+    """
+    t0 = time.perf_counter()
+    try:
+        spec = spec_from_dict(spec_data)
+    except SpecError as exc:
+        return {'ok': False, 'status': 'bad_spec', 'message': str(exc)}
+    try:
+        if profile_file:
+            return _from_file(spec, profile_file, t0)
+        result = design(spec)
+    except SpecError as exc:
+        return {'ok': False, 'status': 'bad_spec', 'message': str(exc)}
+    except Exception as exc:  # noqa: B902 - reported, never crashes the node
+        return {'ok': False, 'status': 'error',
+                'message': f'{type(exc).__name__}: {exc}',
+                'traceback': traceback.format_exc()}
+    report = result.to_dict()
+    report.pop('search', None)
+    out = {'ok': result.ok, 'status': result.status,
+           'message': result.message, 'report': report}
+    if result.ok:
+        out['profile'] = {'sample_time': result.profile.sample_time,
+                          'values': result.profile.values.tolist()}
+    return out
+
+
+def _from_file(spec, path: str, t0: float) -> dict:
+    profile = Profile.from_csv(path)
+    if np.abs(profile.values).max() > spec.input_limit * (1 + 1e-9):
+        return {'ok': False, 'status': 'bad_profile',
+                'message': f'profile_file {path}: force '
+                           f'{np.abs(profile.values).max():g} exceeds '
+                           f'input_limit {spec.input_limit:g}'}
+    ev = evaluate(spec, profile)
+    report = {'status': 'optimal', 'method': 'file', 'name': spec.name,
+              'message': f'profile loaded from {path}',
+              'intervals': profile.intervals,
+              'sample_time': profile.sample_time,
+              'final_time': profile.final_time,
+              'max_output': next(iter(ev.peaks.values()), float('nan')),
+              'max_outputs': ev.peaks,
+              'residual_energy': ev.residual_energy,
+              'sqrt_residual_energy': ev.sqrt_energy,
+              'terminal_error': ev.terminal_error,
+              'solve_seconds': time.perf_counter() - t0}
+    return {'ok': True, 'status': 'optimal', 'message': report['message'],
+            'report': report,
+            'profile': {'sample_time': profile.sample_time,
+                        'values': profile.values.tolist()}}
+
+
+def make_pool() -> ProcessPoolExecutor:
+    """Return a one-process pool (spawned, so no ROS state is inherited)."""
+    return ProcessPoolExecutor(max_workers=1,
+                               mp_context=multiprocessing.get_context(
+                                   'spawn'))

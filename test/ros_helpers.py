@@ -1,0 +1,145 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+Shared helpers for tests that run ROS 2 nodes over real DDS (loopback).
+
+conftest.py sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a per-run
+ROS_DOMAIN_ID before rclpy is imported, so parallel runs do not see each
+other; nodes started as processes inherit them.
+"""
+
+from contextlib import contextmanager
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def wait_for(predicate, timeout: float = 30.0, period: float = 0.02,
+             what: str = 'condition'):
+    """Wait until ``predicate()`` is true; fail the test on timeout."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+
+@contextmanager
+def spinning(*nodes):
+    """
+    Spin nodes on a single-threaded executor in a background thread.
+
+    (rclpy's MultiThreadedExecutor starves timers: ros2/rclpy#1223.)
+    """
+    executor = SingleThreadedExecutor()
+    for n in nodes:
+        executor.add_node(n)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        yield executor
+    finally:
+        executor.shutdown(timeout_sec=5.0)
+        for n in nodes:
+            n.destroy_node()
+        thread.join(timeout=5.0)
+
+
+class Probe(Node):
+    """A test node: records topics (with message info) and calls services."""
+
+    def __init__(self, name: str = 'probe') -> None:
+        super().__init__(name)
+        self.messages: dict[str, list] = {}
+        self._lock = threading.Lock()
+
+    def record(self, msg_type, topic: str, qos=10) -> list:
+        """Subscribe and keep (monotonic time, message, info) tuples."""
+        store = self.messages.setdefault(topic, [])
+
+        def callback(msg, info):
+            with self._lock:
+                store.append((time.monotonic(), msg, info))
+        self.create_subscription(msg_type, topic, callback, qos)
+        return store
+
+    def count(self, topic: str) -> int:
+        """Return the number of messages recorded on ``topic``."""
+        with self._lock:
+            return len(self.messages.get(topic, []))
+
+    def since(self, topic: str, t0: float) -> list:
+        """Return the messages on ``topic`` received after ``t0``."""
+        with self._lock:
+            return [m for m in self.messages.get(topic, []) if m[0] >= t0]
+
+    def call(self, srv_type, name: str, timeout: float = 120.0):
+        """Call a service and return its response (fail on timeout)."""
+        client = self.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout_sec=30.0), \
+                f'service {name} not available'
+            future = client.call_async(srv_type.Request())
+            wait_for(future.done, timeout, what=f'response of {name}')
+            return future.result()
+        finally:
+            self.destroy_client(client)
+
+    def set_params(self, node_name: str, values: dict,
+                   timeout: float = 30.0) -> list:
+        """Set parameters of another node over the parameter services."""
+        client = AsyncParameterClient(self, node_name)
+        assert client.wait_for_services(timeout_sec=30.0), \
+            f'parameter services of {node_name} not available'
+        future = client.set_parameters(
+            [Parameter(k, value=v) for k, v in values.items()])
+        wait_for(future.done, timeout, what=f'set_parameters {node_name}')
+        return future.result().results
+
+
+def start_node(module: str, log: Path, *ros_args: str) -> subprocess.Popen:
+    """Start a node as its own process (``python -m module --ros-args``)."""
+    args = [sys.executable, '-m', module]
+    if ros_args:
+        args += ['--ros-args', *ros_args]
+    handle = open(log, 'w')
+    proc = subprocess.Popen(args, stdout=handle, stderr=subprocess.STDOUT,
+                            env=dict(os.environ))
+    proc.log_path = log
+    handle.close()
+    return proc
+
+
+def stop_node(proc: subprocess.Popen, timeout: float = 15.0) -> int:
+    """Stop a node process with SIGINT; return its exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def ensure_rclpy() -> None:
+    """Initialize rclpy once for the test session."""
+    if not rclpy.ok():
+        rclpy.init()

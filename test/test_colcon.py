@@ -1,0 +1,99 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+The package builds in a ROS 2 workspace and installs where ros2 run looks.
+
+colcon (colcon-core, colcon-ros, colcon-python-setup-py from PyPI) builds a
+copy of the package in a temporary workspace.  ``ros2 run PKG EXE`` finds
+PKG's prefix through the ament index and runs ``PREFIX/lib/PKG/EXE``; the
+test does the same lookup with ament_index_python, then starts the
+installed shaper_node and waits for its force topic.
+"""
+
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+from ament_index_python.packages import get_package_prefix
+import pytest
+from ros_helpers import Probe, spinning, wait_for
+from std_msgs.msg import Float64
+
+ROOT = Path(__file__).resolve().parents[1]
+EXECUTABLES = ('shaper_node', 'plant_simulator')
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory):
+    """Build a copy of the package with colcon."""
+    ws = tmp_path_factory.mktemp('ws')
+    shutil.copytree(ROOT, ws / 'src' / 'shaper_ros', ignore=(
+        shutil.ignore_patterns('.venv', 'build', 'install', 'log', '.git',
+                               '*.egg-info', '__pycache__', '.pytest_cache',
+                               'demo_output', 'reproduction', 'out')))
+    colcon = Path(sys.executable).parent / 'colcon'
+    env = dict(os.environ, PATH=f'{colcon.parent}:{os.environ["PATH"]}')
+    proc = subprocess.run([str(colcon), 'build', '--base-paths', 'src'],
+                          cwd=ws, env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return ws
+
+
+@pytest.mark.slow
+def test_ament_index_and_executables(workspace):
+    prefix = workspace / 'install' / 'shaper_ros'
+    marker = prefix / 'share' / 'ament_index' / 'resource_index' / \
+        'packages' / 'shaper_ros'
+    assert marker.is_file()
+    assert (prefix / 'share' / 'shaper_ros' / 'package.xml').is_file()
+    assert (prefix / 'share' / 'shaper_ros' / 'config' /
+            'shaper.yaml').is_file()
+    # ros2run: get_package_prefix(pkg), then PREFIX/lib/PKG/EXE
+    old = os.environ.get('AMENT_PREFIX_PATH')
+    os.environ['AMENT_PREFIX_PATH'] = str(prefix)
+    try:
+        found = Path(get_package_prefix('shaper_ros'))
+    finally:
+        if old is None:
+            del os.environ['AMENT_PREFIX_PATH']
+        else:
+            os.environ['AMENT_PREFIX_PATH'] = old
+    assert found == prefix
+    for exe in EXECUTABLES:
+        path = found / 'lib' / 'shaper_ros' / exe
+        assert path.is_file(), sorted(os.listdir(path.parent))
+        assert os.access(path, os.X_OK)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_installed_shaper_node_runs(workspace, ros, tmp_path):
+    prefix = workspace / 'install' / 'shaper_ros'
+    site = next(prefix.glob('lib/python3*/site-packages'))
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix),
+               PYTHONPATH=os.pathsep.join(
+                   [str(site), os.environ.get('PYTHONPATH', '')]))
+    log = open(tmp_path / 'node.log', 'w')
+    proc = subprocess.Popen(
+        [str(prefix / 'lib' / 'shaper_ros' / 'shaper_node'), '--ros-args',
+         '-r', '__node:=shaper_colcon', '-p', 'publish_rate:=50.0',
+         '--params-file', str(prefix / 'share' / 'shaper_ros' / 'config' /
+                              'shaper.yaml')],
+        env=env, stdout=log, stderr=subprocess.STDOUT)
+    probe = Probe('probe_colcon')
+    forces = probe.record(Float64, '/force')
+    try:
+        with spinning(probe):
+            wait_for(lambda: len(forces) >= 10, 60, what='installed node')
+        assert proc.poll() is None
+    finally:
+        proc.terminate()
+        proc.wait(timeout=15)
+        log.close()
+    text = (tmp_path / 'node.log').read_text()
+    # it ran the installed copy of the package
+    assert 'designed; in service' in text, text[-2000:]
