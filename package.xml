@@ -25,6 +25,7 @@
   <!-- pip-only Python packages (rosdep pip keys): HiGHS bindings and MCAP -->
   <exec_depend>python3-highspy-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

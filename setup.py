@@ -22,10 +22,10 @@ setup(
     # requirements would then fail under `ros2 run`.  Plain pip installs
     # get them from the `ros` extra.
     install_requires=['setuptools', 'numpy', 'scipy', 'pyyaml', 'highspy',
-                      'mcap', 'matplotlib'],
+                      'mcap', 'mcap-ros2-support', 'matplotlib'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest', 'mcap-ros2-support', 'rosbags',
+        'test': ['pytest', 'rosbags',
                  'ros-ament-flake8==0.17.3', 'ros-ament-pep257==0.17.3',
                  'pydocstyle', 'flake8-blind-except', 'flake8-builtins',
                  'flake8-class-newline', 'flake8-comprehensions',
@@ -47,6 +47,9 @@ setup(
             'shaper-bench = shaper_ros.cli.bench:main',
             'shaper-demo = shaper_ros.cli.demo:main',
             'shaper-bench-timer = shaper_ros.cli.bench_timer:main',
+            'shaper-analyze = shaper_ros.cli.analyze:main',
+            'shaper-replay = shaper_ros.cli.replay:main',
+            'shaper_recorder = shaper_ros.nodes.recorder:main',
             'shaper_node = shaper_ros.nodes.shaper_node:main',
             'plant_simulator = shaper_ros.nodes.plant_simulator:main',
         ],

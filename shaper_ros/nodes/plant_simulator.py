@@ -11,7 +11,9 @@ past its send time is applied exactly by superposition.
 
 Publishes at ``publish_rate``: ``joint_states`` (sensor_msgs/JointState,
 one joint per mass: position (m), velocity (m/s), effort = force on that
-mass (N)) and ``deflection`` (std_msgs/Float64, the output ``output . x``).
+mass (N)) and ``deflection`` (std_msgs/Float64, the output ``output . x``),
+and ``~/plant`` (std_msgs/String, latched): the simulated plant as JSON
+(parameters, values, output row), so recordings know which plant ran.
 
 A non-finite force is rejected and counted, never integrated.  With no
 force for ``command_timeout`` seconds the force drops to zero (warning).
@@ -21,13 +23,14 @@ Service ``~/reset`` (std_srvs/Trigger) returns the plant to rest at
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from . import common
@@ -87,6 +90,9 @@ class PlantSimulator(Node):
                                                 common.STREAM)
         self._defl_pub = self.create_publisher(Float64, 'deflection',
                                                common.STREAM)
+        self._plant_pub = self.create_publisher(String, '~/plant',
+                                                common.LATCHED)
+        self._publish_plant()
         # forces are taken by the state thread, not the executor: rclpy's
         # executor costs ~0.5 ms of Python per message (60 % of a core at
         # 1 kHz here); each force is applied at its send stamp, so taking
@@ -166,6 +172,7 @@ class PlantSimulator(Node):
             self.get_logger().info(
                 f'plant parameters changed: {plant.values()}'
                 + ('' if same else '; state reset (new size)'))
+            self._publish_plant()
         if 'publish_rate' in names:
             self._make_timer()
         self._settings()
@@ -176,6 +183,15 @@ class PlantSimulator(Node):
             self.get_parameter('use_source_timestamps').value)
         self._timeout_ns = int(
             float(self.get_parameter('command_timeout').value) * 1e9)
+
+    def _publish_plant(self) -> None:
+        """Publish the simulated plant (latched), so a recording knows it."""
+        with self._lock:
+            data = {'plant': plant_data(common.values(self, PLANT_NAMES)),
+                    'values': self._plant.values(),
+                    'output': self._row.tolist(),
+                    'initial_position': self._x0[:self._plant.n].tolist()}
+        self._plant_pub.publish(String(data=json.dumps(data)))
 
     def _make_timer(self) -> None:
         rate = float(self.get_parameter('publish_rate').value)

@@ -59,6 +59,7 @@ def run_design(spec_data: dict, profile_file: str = '') -> dict:
                 'traceback': traceback.format_exc()}
     report = result.to_dict()
     report.pop('search', None)
+    report['spec'] = spec.to_dict()
     out = {'ok': result.ok, 'status': result.status,
            'message': result.message, 'report': report}
     if result.ok:
@@ -85,7 +86,8 @@ def _from_file(spec, path: str, t0: float) -> dict:
               'residual_energy': ev.residual_energy,
               'sqrt_residual_energy': ev.sqrt_energy,
               'terminal_error': ev.terminal_error,
-              'solve_seconds': time.perf_counter() - t0}
+              'solve_seconds': time.perf_counter() - t0,
+              'spec': spec.to_dict()}
     return {'ok': True, 'status': 'optimal', 'message': report['message'],
             'report': report,
             'profile': {'sample_time': profile.sample_time,

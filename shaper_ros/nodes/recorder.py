@@ -1,0 +1,212 @@
+"""
+The recorder node: records topics to a rosbag2-layout MCAP bag.
+
+``shaper_recorder`` subscribes, raw (CDR bytes as they travel), to the topics
+in its ``topics`` parameter as soon as they appear in the graph, with their
+types and QoS taken from the graph (so a new topic needs no code), and writes
+``OUTPUT/OUTPUT_0.mcap`` plus ``OUTPUT/metadata.yaml`` the way rosbag2's
+MCAP storage does (see :mod:`shaper_ros.recording`).  Log time is the
+receive stamp, publish time the send stamp.  A chunk is written out at the
+latest ``max_chunk_seconds`` after its first message, so a recorder killed
+with SIGKILL loses at most that much; SIGINT and SIGTERM finalize the file.
+
+Messages are taken from the middleware by a drain thread, not by rclpy's
+executor (whose Python costs about half a millisecond per message, too much
+for several kilohertz).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+import importlib
+import sys
+import threading
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+from . import common
+from .params import ParamInfo
+from ..recording import BagWriter, qos_to_dict
+
+DEFAULT_TOPICS = ['force', 'joint_states', 'deflection', 'shaper/profile',
+                  'shaper/design_report', 'shaper/events',
+                  'plant_simulator/plant']
+
+RECORDER_PARAMETERS = (
+    ParamInfo('topics', DEFAULT_TOPICS, 'string_array',
+              'topics to record (relative names resolve at the root); '
+              'empty: every topic'),
+    ParamInfo('output', '', 'string',
+              "bag directory; '': ./shaper_bag_YYYYmmdd_HHMMSS"),
+    ParamInfo('max_chunk_seconds', 1.0, 'double',
+              'longest time a message waits in memory before it is on disk '
+              '(s): a SIGKILL loses at most this much', 0.0, 3600.0),
+    ParamInfo('compression', 'zstd', 'string', 'zstd | lz4 | none'),
+    ParamInfo('discovery_period', 0.5, 'double',
+              'how often the graph is scanned for the topics (s)', 0.01,
+              3600.0),
+    ParamInfo('drain_rate', 200.0, 'double',
+              'how often waiting messages are taken and written (Hz)', 1.0,
+              10000.0),
+)
+
+# queue of a recording subscription: what may arrive between two drains
+_DEPTH = 5000
+
+
+def message_class(type_name: str):
+    """Return the Python class of ``pkg/msg/Type`` (imports ``pkg.msg``)."""
+    pkg, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def _subscription_qos(offered: list) -> QoSProfile:
+    """
+    Return a QoS that receives from every publisher (rosbag2's rule).
+
+    Reliable only if every publisher is; transient local (latched) only if
+    every publisher is.
+    """
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE
+                   for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+        else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Record topics to an MCAP bag directory."""
+
+    def __init__(self, node_name: str = 'shaper_recorder', **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        common.declare(self, RECORDER_PARAMETERS)
+        names = list(self.get_parameter('topics').value)
+        self._wanted = {self._absolute(t) for t in names}
+        self._everything = not names
+        output = str(self.get_parameter('output').value) or \
+            datetime.now().strftime('shaper_bag_%Y%m%d_%H%M%S')
+        compression = str(self.get_parameter('compression').value)
+        self.writer = BagWriter(
+            output, compression=compression,
+            max_chunk_seconds=float(
+                self.get_parameter('max_chunk_seconds').value),
+            custom_data={'recorder': 'shaper_recorder'})
+        self._lock = threading.Lock()
+        self._subs: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self._group = common.PolledGroup()
+        self._closed = False
+        self.get_logger().info(
+            f'recording {sorted(self._wanted) if not self._everything else "every topic"} '
+            f'to {self.writer.path}')
+        self._discover()
+        period = float(self.get_parameter('discovery_period').value)
+        self._scan = common.PeriodicThread(1.0 / period, self._discover,
+                                           'discovery')
+        self._scan.start()
+        self._drain_thread = common.PeriodicThread(
+            float(self.get_parameter('drain_rate').value), self.drain,
+            'drain')
+        self._drain_thread.start()
+
+    def _absolute(self, topic: str) -> str:
+        return topic if topic.startswith('/') else '/' + topic
+
+    @property
+    def topics(self) -> list[str]:
+        """Return the topics being recorded."""
+        with self._lock:
+            return sorted(self._subs)
+
+    def _discover(self) -> None:
+        """Subscribe to wanted topics that have appeared in the graph."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped:
+                continue
+            if not self._everything and topic not in self._wanted:
+                continue
+            if len(types) != 1:
+                self._skipped.add(topic)
+                self.get_logger().warning(
+                    f'{topic}: skipped, published with several types '
+                    f'{types}')
+                continue
+            try:
+                cls = message_class(types[0])
+            except (ImportError, AttributeError, ValueError) as exc:
+                self._skipped.add(topic)
+                self.get_logger().warning(f'{topic}: skipped, type '
+                                          f'{types[0]} not importable: {exc}')
+                continue
+            offered = [i.qos_profile for i in
+                       self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue
+            with self._lock:
+                if self._closed:
+                    return
+                self.writer.add_topic(topic, types[0],
+                                      [qos_to_dict(q) for q in offered])
+                self._subs[topic] = self.create_subscription(
+                    cls, topic, lambda *_: None,
+                    _subscription_qos(offered), raw=True,
+                    callback_group=self._group)
+            self.get_logger().info(f'recording {topic} ({types[0]})')
+
+    def drain(self) -> int:
+        """Write every waiting message; return how many."""
+        count = 0
+        with self._lock:
+            if self._closed:
+                return 0
+            for topic, sub in self._subs.items():
+                for data, info in common.take_all(sub):
+                    self.writer.write(topic, data,
+                                      info['received_timestamp'],
+                                      info['source_timestamp'])
+                    count += 1
+            self.writer.flush_if_due()
+        return count
+
+    def close(self) -> None:
+        """Write what is waiting and finalize the bag."""
+        self._scan.stop()
+        self._drain_thread.stop()
+        try:
+            self.drain()
+        except Exception:  # noqa: B902 - the context may already be down
+            pass
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self.writer.close()
+        counts = self.writer.topic_counts
+        text = (f'bag {self.writer.path} closed: {sum(counts.values())} '
+                f'messages {dict(sorted(counts.items()))}')
+        if rclpy.ok():
+            self.get_logger().info(text)
+        else:                   # after SIGINT/SIGTERM rosout is gone
+            print(f'[shaper_recorder] {text}', file=sys.stderr, flush=True)
+
+    def destroy_node(self) -> None:
+        """Finalize the bag, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Run the recorder (``ros2 run shaper_ros shaper_recorder``)."""
+    return common.spin(Recorder, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
