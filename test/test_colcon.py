@@ -18,8 +18,9 @@ import subprocess
 import sys
 
 from ament_index_python.packages import get_package_prefix
+from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
-from ros_helpers import Probe, spinning, wait_for
+from ros_helpers import LATCHED, Probe, spinning, wait_for
 from std_msgs.msg import Float64
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,9 +87,12 @@ def test_installed_shaper_node_runs(workspace, ros, tmp_path):
         env=env, stdout=log, stderr=subprocess.STDOUT)
     probe = Probe('probe_colcon')
     forces = probe.record(Float64, '/force')
+    reports = probe.record(DiagnosticStatus, '/shaper_colcon/design_report',
+                           LATCHED)
     try:
         with spinning(probe):
-            wait_for(lambda: len(forces) >= 10, 60, what='installed node')
+            wait_for(lambda: len(forces) >= 10 and reports, 120,
+                     what='the installed node publishing its design')
         assert proc.poll() is None
     finally:
         proc.terminate()

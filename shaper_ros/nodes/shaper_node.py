@@ -61,6 +61,7 @@ class ShaperNode(Node):
                  **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._lock = threading.RLock()
+        self._destroyed = False
         self._declaring = True
         common.declare(self, SPEC_PARAMETERS + NODE_PARAMETERS)
         self._declaring = False
@@ -281,6 +282,8 @@ class ShaperNode(Node):
         finally:
             with self._lock:
                 self._designing = False
+        if self._destroyed:
+            return                      # shut down while designing
         if not out['ok']:
             self.get_logger().error(
                 f'initial design failed ({out["status"]}): '
@@ -393,6 +396,7 @@ class ShaperNode(Node):
 
     def destroy_node(self) -> None:
         """Stop the force stream and the worker process too."""
+        self._destroyed = True
         if self._timer is not None:
             self._timer.stop()
         if self._own_pool:
