@@ -18,12 +18,13 @@ import sys
 import threading
 import time
 
-import rclpy
+import numpy as np
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from shaper_ros.design import evaluate, Profile
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -139,7 +140,31 @@ def stop_node(proc: subprocess.Popen, timeout: float = 15.0) -> int:
     return proc.returncode
 
 
-def ensure_rclpy() -> None:
-    """Initialize rclpy once for the test session."""
-    if not rclpy.ok():
-        rclpy.init()
+def emulated_bounds(spec, profile, values, periods, realizations=12):
+    """
+    Largest peak / energy deviation of tick-sampled forces (offline).
+
+    The shaper publishes the profile's sample at each tick; the ticks come
+    at the publishing periods measured in this run (``periods``, s).  Each
+    realization shuffles those periods (same jitter, other timing) and
+    simulates the force held from tick to tick exactly.
+    """
+    ideal = evaluate(spec, profile, values)
+    rng = np.random.default_rng(7)
+    worst_peak, worst_energy = 0.0, 0.0
+    for _ in range(realizations):
+        gaps = rng.permutation(periods)
+        ticks = np.r_[0.0, np.cumsum(gaps)]
+        while ticks[-1] < profile.final_time + 0.01:
+            ticks = np.r_[ticks, ticks[-1] + np.cumsum(rng.permutation(
+                periods))]
+        held = profile.at(ticks)
+        dt = np.median(periods) / 8
+        grid = np.arange(0.0, ticks[-1], dt)
+        u = held[np.searchsorted(ticks, grid, side='right') - 1]
+        ev = evaluate(spec, Profile(dt, u), values, substeps=2)
+        worst_peak = max(worst_peak, abs(ev.peaks['deflection'] -
+                                         ideal.peaks['deflection']))
+        worst_energy = max(worst_energy, abs(ev.residual_energy -
+                                             ideal.residual_energy))
+    return ideal, worst_peak, worst_energy

@@ -26,46 +26,16 @@ import time
 
 import numpy as np
 import pytest
-from ros_helpers import (LATCHED, Probe, spinning, start_node, stop_node,
-                         wait_for)
+from ros_helpers import (emulated_bounds, LATCHED, Probe, spinning, start_node,
+                         stop_node, wait_for)
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
-from shaper_ros.design import evaluate, Profile
+from shaper_ros.design import Profile
 from shaper_ros.design.discrete import zoh
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 RATE = 1000.0
-
-
-def emulated_bounds(spec, profile, values, periods, realizations=12):
-    """
-    Largest peak / energy deviation of tick-sampled forces (offline).
-
-    The shaper publishes the profile's sample at each tick; the ticks come
-    at the publishing periods measured in this run (``periods``, s).  Each
-    realization shuffles those periods (same jitter, other timing) and
-    simulates the force held from tick to tick exactly.
-    """
-    ideal = evaluate(spec, profile, values)
-    rng = np.random.default_rng(7)
-    worst_peak, worst_energy = 0.0, 0.0
-    for _ in range(realizations):
-        gaps = rng.permutation(periods)
-        ticks = np.r_[0.0, np.cumsum(gaps)]
-        while ticks[-1] < profile.final_time + 0.01:
-            ticks = np.r_[ticks, ticks[-1] + np.cumsum(rng.permutation(
-                periods))]
-        held = profile.at(ticks)
-        dt = np.median(periods) / 8
-        grid = np.arange(0.0, ticks[-1], dt)
-        u = held[np.searchsorted(ticks, grid, side='right') - 1]
-        ev = evaluate(spec, Profile(dt, u), values, substeps=2)
-        worst_peak = max(worst_peak, abs(ev.peaks['deflection'] -
-                                         ideal.peaks['deflection']))
-        worst_energy = max(worst_energy, abs(ev.residual_energy -
-                                             ideal.residual_energy))
-    return ideal, worst_peak, worst_energy
 
 
 def stamp_ns(msg) -> int:

@@ -1,0 +1,320 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+Recording, replay and analysis of a real run.
+
+The simulator, the shaper and two recorders run as separate processes; the
+nonrobust benchmark is flown on the nominal plant and on k = 0.7.  Recorder
+A is stopped with SIGINT (a finalized bag), recorder B, writing chunks of
+at most 0.25 s, is killed with SIGKILL.  Then:
+
+- bag A is read by two independent readers (mcap with mcap_ros2's decoder,
+  and rosbags), which agree with each other, with its metadata and with
+  what a probe received over DDS;
+- its schemas are the installed .msg files with their dependencies, its
+  channels carry the offered QoS and the type hashes;
+- the analyzer's figures match the design module's offline prediction on
+  the recorded plant, within the tick-sampling tolerance of
+  test_end_to_end.py;
+- the killed bag B has no footer but analyzes to the same figures;
+- shaper-replay of bag A's force into a fresh simulator reproduces the
+  recorded deflection.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from ros_helpers import (emulated_bounds, LATCHED, Probe, spinning,
+                         start_node, stop_node, wait_for)
+from sensor_msgs.msg import JointState
+from shaper_ros.analysis import analyze
+from shaper_ros.design import evaluate, Profile, spec_from_dict
+from shaper_ros.recording import bag_metadata, mcap_is_complete
+from std_msgs.msg import Float64, Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+RATE = 500.0
+TOPICS = ['/deflection', '/force', '/joint_states', '/plant_simulator/plant',
+          '/shaper/design_report', '/shaper/events', '/shaper/profile']
+
+
+def run_maneuver(probe, k: float) -> None:
+    """Fly the shaper's profile once on the plant with stiffness k."""
+    res = probe.set_params('plant_simulator', {'plant.springs': [k]})
+    assert res[0].successful, res[0].reason
+    assert probe.call(Trigger, '/plant_simulator/reset').success
+    resp = probe.call(Trigger, '/shaper/start')
+    assert resp.success, resp.message
+    maneuver = int(resp.message.split()[1])
+
+    def done():
+        return any(json.loads(m.data)['event'] == 'complete' and
+                   json.loads(m.data)['maneuver'] == maneuver
+                   for _, m, _ in probe.since('/shaper/events', 0.0))
+    wait_for(done, 60, what=f'maneuver {maneuver} to complete')
+    time.sleep(1.5)
+
+
+@pytest.fixture(scope='module')
+def recorded(ros, tmp_path_factory):
+    """Record two maneuvers with two recorders; return the bags."""
+    root = tmp_path_factory.mktemp('rec')
+    bag_a, bag_b = root / 'bag_a', root / 'bag_b'
+    sim = start_node('shaper_ros.nodes.plant_simulator', root / 'sim.log',
+                     '-p', f'publish_rate:={RATE}')
+    shp = start_node('shaper_ros.nodes.shaper_node', root / 'shaper.log',
+                     '-p', f'publish_rate:={RATE}')
+    rec_a = start_node('shaper_ros.nodes.recorder', root / 'rec_a.log',
+                       '-p', f'output:={bag_a}')
+    rec_b = start_node('shaper_ros.nodes.recorder', root / 'rec_b.log',
+                       '-p', f'output:={bag_b}', '-p',
+                       'max_chunk_seconds:=0.25')
+    probe = Probe('probe_recording')
+    probe.record(Float64, '/force', 5000)
+    probe.record(JointState, '/joint_states', 5000)
+    probe.record(String, '/shaper/events', 100)
+    profiles = probe.record(Float64MultiArray, '/shaper/profile', LATCHED)
+    try:
+        with spinning(probe):
+            wait_for(lambda: profiles, 90, what='the shaper profile')
+            time.sleep(2.0)                 # both recorders subscribed
+            for k in (1.0, 0.7):
+                run_maneuver(probe, k)
+            forces = list(probe.messages['/force'])
+            rec_b.send_signal(signal.SIGKILL)
+            rec_b.wait(timeout=10)
+            assert stop_node(rec_a) == 0, (root / 'rec_a.log').read_text()
+    finally:
+        for proc in (shp, sim, rec_a, rec_b):
+            stop_node(proc)
+    return {'a': bag_a, 'b': bag_b, 'forces': forces, 'root': root,
+            'profile': profiles[-1][1]}
+
+
+def read_with_mcap(bag):
+    """Decode every message with mcap + mcap_ros2 (independent reader 1)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    out = {}
+    path = next(Path(bag).glob('*.mcap'))
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in \
+                reader.iter_decoded_messages():
+            out.setdefault(channel.topic, []).append(
+                (message.log_time, message.publish_time, decoded))
+    return out
+
+
+def read_with_rosbags(bag):
+    """Decode every message with rosbags (independent reader 2)."""
+    from rosbags.highlevel import AnyReader
+    out = {}
+    with AnyReader([Path(bag)]) as reader:
+        for conn, stamp, raw in reader.messages():
+            out.setdefault(conn.topic, []).append(
+                (stamp, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_two_readers_agree(recorded):
+    a = read_with_mcap(recorded['a'])
+    b = read_with_rosbags(recorded['a'])
+    assert sorted(a) == sorted(b) == TOPICS
+    meta = bag_metadata(recorded['a'])
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    for topic in TOPICS:
+        assert len(a[topic]) == len(b[topic]) == counts[topic], topic
+        # same order, same log times
+        assert [m[0] for m in a[topic]] == [m[0] for m in b[topic]]
+    for (_, _, x), (_, y) in zip(a['/force'], b['/force']):
+        assert x.data == y.data
+    for (_, _, x), (_, y) in zip(a['/joint_states'], b['/joint_states']):
+        assert list(x.position) == list(y.position)
+        assert list(x.name) == list(y.name)
+        assert x.header.stamp.nanosec == y.header.stamp.nanosec
+    pa = a['/shaper/profile'][-1][2]
+    pb = b['/shaper/profile'][-1][1]
+    assert list(pa.data) == list(pb.data)
+    assert [d.label for d in pa.layout.dim] == \
+        [d.label for d in pb.layout.dim]
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_recorded_force_is_what_was_sent(recorded):
+    """Every force the probe saw within the recording is in the bag."""
+    a = read_with_mcap(recorded['a'])
+    bag = [(pub, m.data) for _, pub, m in a['/force']]
+    seen = [(info['source_timestamp'], m.data)
+            for _, m, info in recorded['forces']]
+    # over the time both were listening (they joined at different times)
+    lo = max(bag[0][0], seen[0][0])
+    hi = min(bag[-1][0], seen[-1][0])
+    in_bag = [m for m in bag if lo <= m[0] <= hi]
+    sent = [m for m in seen if lo <= m[0] <= hi]
+    assert len(sent) > 5000
+    # publish time is the send stamp, the value is the sent value
+    assert in_bag == sent
+
+
+def share_file(type_name: str, suffix: str) -> Path:
+    """Return an installed interface file (found without the package)."""
+    pkg, _, name = type_name.split('/')
+    for root in [Path(sys.prefix) / 'share'] + [
+            Path(p) / 'share' for p in
+            os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]:
+        path = root / pkg / 'msg' / f'{name}{suffix}'
+        if path.exists():
+            return path
+    raise FileNotFoundError(type_name)
+
+
+def msg_text(type_name: str) -> str:
+    """Return an installed .msg file's text."""
+    return share_file(type_name, '.msg').read_text()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.parametrize('topic, type_name, deps', [
+    ('/joint_states', 'sensor_msgs/msg/JointState',
+     ['std_msgs/msg/Header', 'builtin_interfaces/msg/Time']),
+    ('/shaper/profile', 'std_msgs/msg/Float64MultiArray',
+     ['std_msgs/msg/MultiArrayLayout', 'std_msgs/msg/MultiArrayDimension']),
+    ('/shaper/design_report', 'diagnostic_msgs/msg/DiagnosticStatus',
+     ['diagnostic_msgs/msg/KeyValue']),
+    ('/force', 'std_msgs/msg/Float64', []),
+])
+def test_schemas_channels_and_qos(recorded, topic, type_name, deps):
+    from mcap.reader import make_reader
+    import yaml
+    path = next(Path(recorded['a']).glob('*.mcap'))
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    assert header.profile == 'ros2'
+    channel = next(c for c in summary.channels.values() if c.topic == topic)
+    schema = summary.schemas[channel.schema_id]
+    assert channel.message_encoding == 'cdr'
+    assert schema.name == type_name and schema.encoding == 'ros2msg'
+    text = schema.data.decode()
+    assert text.startswith(msg_text(type_name))
+    sep = '=' * 80
+    for dep in deps:
+        pkg, _, name = dep.split('/')
+        block = f'{sep}\nMSG: {pkg}/{name}\n{msg_text(dep)}'
+        assert text.count(f'MSG: {pkg}/{name}\n') == 1, dep
+        assert block in text, dep
+    qos = yaml.safe_load(channel.metadata['offered_qos_profiles'])
+    durability = 'transient_local' if topic.startswith('/shaper/') and \
+        topic != '/shaper/events' else 'volatile'
+    assert qos[0]['durability'] == durability
+    assert qos[0]['reliability'] == 'reliable'
+    info = json.loads(share_file(type_name, '.json').read_text())
+    hashes = [t['hash_string'] for t in info['type_hashes']
+              if t['type_name'] == type_name]
+    assert channel.metadata['topic_type_hash'] == hashes[0]
+    assert mcap_is_complete(path)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_analysis_matches_offline_prediction(recorded):
+    result = analyze(recorded['a'])
+    assert [m.plant_values['k1'] for m in result.maneuvers] == [1.0, 0.7]
+    forces = recorded['forces']
+    src = np.array([info['source_timestamp'] for _, _, info in forces],
+                   dtype=np.int64)
+    for m in result.maneuvers:
+        spec = spec_from_dict(m.report['spec'])
+        n = recorded['profile'].layout.dim[1].size
+        data = np.array(recorded['profile'].data).reshape(2, n)
+        profile = Profile(float(data[0, 1]), data[1, :-1])
+        values = {'k1': m.plant_values['k1']}
+        # the offline prediction, computed here
+        ideal = evaluate(spec, profile, values)
+        assert m.predicted['max_output'] == pytest.approx(
+            ideal.peaks['deflection'], rel=1e-12)
+        during = src[(src >= m.start_ns) &
+                     (src <= m.start_ns + int(m.final_time * 1e9))]
+        _, dpeak, denergy = emulated_bounds(spec, profile, values,
+                                            np.diff(during) * 1e-9)
+        assert m.measured['max_output'] == pytest.approx(
+            ideal.peaks['deflection'],
+            abs=2 * dpeak + 5e-4 * ideal.peaks['deflection'])
+        assert m.measured['residual_energy'] == pytest.approx(
+            ideal.residual_energy,
+            abs=2 * denergy + 5e-4 * ideal.residual_energy)
+        # the recorded design report is the design's own (nominal) figure
+        assert m.report['final_time'] == pytest.approx(profile.final_time)
+        assert m.measured['final_time'] == pytest.approx(
+            profile.final_time, abs=3.0 / RATE)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_killed_recording_is_analyzable(recorded):
+    path = next(Path(recorded['b']).glob('*.mcap'))
+    assert not mcap_is_complete(path)          # no footer: SIGKILL
+    assert (Path(recorded['b']) / 'metadata.yaml').exists()
+    full = analyze(recorded['a'])
+    cut = analyze(recorded['b'])
+    assert len(cut.maneuvers) == len(full.maneuvers) == 2
+    for m, n in zip(full.maneuvers, cut.maneuvers):
+        assert n.index == m.index
+        # the same messages: the same figures (the last chunk, lost, was
+        # more than 0.25 s after the last maneuver)
+        assert n.measured['max_output'] == m.measured['max_output']
+        assert n.measured['residual_energy'] == \
+            m.measured['residual_energy']
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
+    a = read_with_mcap(recorded['a'])
+    first = analyze(recorded['a']).maneuvers[0]
+    sim = start_node('shaper_ros.nodes.plant_simulator',
+                     tmp_path / 'sim.log', '-p', f'publish_rate:={RATE}',
+                     '-p', 'command_timeout:=5.0')
+    probe = Probe('probe_replay')
+    states = probe.record(JointState, '/joint_states', 5000)
+    try:
+        with spinning(probe):
+            wait_for(lambda: states, 30, what='the fresh simulator')
+            probe.call(Trigger, '/plant_simulator/reset')
+            # the first maneuver's forces, from 0.5 s before its start
+            t0 = first.start_ns - 500_000_000
+            t1 = first.start_ns + int((first.final_time + 1.0) * 1e9)
+            origin = min(m[0] for msgs in a.values() for m in msgs)
+            proc = subprocess.run(
+                [sys.executable, '-m', 'shaper_ros.cli.replay',
+                 str(recorded['a']), '--topics', 'force', '--start',
+                 str((t0 - origin) * 1e-9), '--duration',
+                 str((t1 - t0) * 1e-9), '--quiet'],
+                capture_output=True, text=True, timeout=120)
+            assert proc.returncode == 0, proc.stderr
+            time.sleep(0.5)
+    finally:
+        stop_node(sim)
+    # the replayed deflection against the recorded one
+    pos = np.array([m.position for _, m, _ in states])
+    replayed = np.abs(pos[:, 0] - pos[:, 1]).max()
+    recorded_peak = first.measured['max_output']
+    # Both runs are the same profile sampled at 500 Hz ticks with ~1 ms
+    # jitter; replay adds the jitter of its own sleep loop.  Two such runs
+    # differ by about twice what one differs from the ideal: 2 x 1 %.
+    assert replayed == pytest.approx(recorded_peak, rel=0.02)
