@@ -47,6 +47,7 @@ setup(
             'shaper-bench = shaper_ros.cli.bench:main',
             'shaper-demo = shaper_ros.cli.demo:main',
             'shaper-bench-timer = shaper_ros.cli.bench_timer:main',
+            'shaper-bench-recorder = shaper_ros.cli.bench_recorder:main',
             'shaper-analyze = shaper_ros.cli.analyze:main',
             'shaper-replay = shaper_ros.cli.replay:main',
             'shaper_recorder = shaper_ros.nodes.recorder:main',
