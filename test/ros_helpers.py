@@ -10,11 +10,9 @@ other; nodes started as processes inherit them.
 """
 
 from contextlib import contextmanager
-import os
 from pathlib import Path
 import signal
 import subprocess
-import sys
 import threading
 import time
 
@@ -24,6 +22,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from shaper_ros.cli import common as cli_common
 from shaper_ros.design import evaluate, Profile
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -116,28 +115,13 @@ class Probe(Node):
 
 
 def start_node(module: str, log: Path, *ros_args: str) -> subprocess.Popen:
-    """Start a node as its own process (``python -m module --ros-args``)."""
-    args = [sys.executable, '-m', module]
-    if ros_args:
-        args += ['--ros-args', *ros_args]
-    handle = open(log, 'w')
-    proc = subprocess.Popen(args, stdout=handle, stderr=subprocess.STDOUT,
-                            env=dict(os.environ))
-    proc.log_path = log
-    handle.close()
-    return proc
+    """Start a node as its own process (the package's helper)."""
+    return cli_common.start_node(module, log, *ros_args)
 
 
 def stop_node(proc: subprocess.Popen, timeout: float = 15.0) -> int:
     """Stop a node process with SIGINT; return its exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
+    return cli_common.stop_process(proc, signal.SIGINT, timeout)
 
 
 def emulated_bounds(spec, profile, values, periods, realizations=12):

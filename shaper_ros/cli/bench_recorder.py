@@ -38,7 +38,7 @@ from typing import Callable, IO
 
 import numpy as np
 
-from .common import dump_json, fail, Progress
+from .common import dump_json, fail, Progress, stop_process
 from ..recording import bag_files, BagWriter, mcap_is_complete, qos_to_dict, read_bag
 
 #: The benchmark topic (the recorder is given it relative: ``bench/joint_states``).
@@ -276,20 +276,12 @@ def cpu_ticks(pid: int) -> int:
 def _stop(proc: subprocess.Popen | None, sig: int = signal.SIGINT,
           timeout: float = 30.0, grace: float = 0.0) -> int | None:
     """Signal a child (after ``grace`` s), kill it after ``timeout``; return its code."""
-    if proc is None:
-        return None
-    if grace > 0:
+    if proc is not None and grace > 0:
         try:
             proc.wait(timeout=grace)
         except subprocess.TimeoutExpired:
             pass
-    if proc.poll() is None:
-        try:
-            proc.send_signal(sig)
-            return proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-    return proc.wait(timeout=10.0)
+    return stop_process(proc, sig, timeout)
 
 
 def _tail(path: Path, lines: int = 15) -> str:

@@ -11,8 +11,8 @@ the paper's minimax profile again and again in its worker process.
 
 import argparse
 import os
+from pathlib import Path
 import random
-import subprocess
 import sys
 import tempfile
 import threading
@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from .common import dump_json, Progress
+from .common import dump_json, Progress, start_node, stop_process
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,10 +61,9 @@ def run_rate(rate: float, args, say) -> list[dict]:
     from std_srvs.srv import Trigger
 
     log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'shaper_ros.nodes.shaper_node', '--ros-args',
-         '-p', f'publish_rate:={rate}'], stdout=log,
-        stderr=subprocess.STDOUT)
+    log.close()
+    proc = start_node('shaper_ros.nodes.shaper_node', Path(log.name),
+                      '-p', f'publish_rate:={rate}')
     node = Node(f'bench_timer_{int(rate)}')
     lock = threading.Lock()
     received: list[tuple[int, int]] = []
@@ -139,9 +138,7 @@ def run_rate(rate: float, args, say) -> list[dict]:
     finally:
         executor.shutdown()
         node.destroy_node()
-        proc.terminate()
-        proc.wait(timeout=20)
-        log.close()
+        stop_process(proc)
         os.unlink(log.name)
     return rows
 

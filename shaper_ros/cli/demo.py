@@ -14,13 +14,11 @@ import json
 import os
 from pathlib import Path
 import random
-import signal
-import subprocess
 import sys
 import threading
 import time
 
-from .common import dump_json, fail, Progress
+from .common import dump_json, fail, Progress, start_node, stop_process
 from .. import paper
 
 DESIGNS = (
@@ -142,26 +140,6 @@ class _Control:
         self.node.destroy_node()
 
 
-def _start(module: str, log: Path, *ros_args: str) -> subprocess.Popen:
-    handle = open(log, 'w')
-    proc = subprocess.Popen([sys.executable, '-m', module, '--ros-args',
-                             *ros_args], stdout=handle,
-                            stderr=subprocess.STDOUT)
-    handle.close()
-    return proc
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
-
-
 def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
     """Run the maneuvers with recording; return the bag directory."""
     import rclpy
@@ -178,13 +156,13 @@ def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
     try:
         say(f'starting plant_simulator, shaper_node and shaper_recorder on '
             f'ROS domain {os.environ["ROS_DOMAIN_ID"]} (loopback)')
-        procs['plant_simulator'] = _start(
+        procs['plant_simulator'] = start_node(
             'shaper_ros.nodes.plant_simulator', logs / 'plant_simulator.log',
             '-p', f'publish_rate:={rate}', '-p', 'command_timeout:=5.0')
-        procs['shaper'] = _start(
+        procs['shaper'] = start_node(
             'shaper_ros.nodes.shaper_node', logs / 'shaper.log',
             '-p', f'publish_rate:={rate}')
-        procs['recorder'] = _start(
+        procs['recorder'] = start_node(
             'shaper_ros.nodes.recorder', logs / 'recorder.log',
             '-p', f'output:={bag}', '-p', 'max_chunk_seconds:=0.5')
         control = _Control()
@@ -222,12 +200,12 @@ def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
                 control.wait_event('complete', maneuver, tf + 30.0)
                 time.sleep(settle)
         say('stopping the recorder (bag finalized on SIGINT)')
-        _stop(procs.pop('recorder'))
+        stop_process(procs.pop('recorder'))
     finally:
         if control is not None:
             control.close()
         for proc in procs.values():
-            _stop(proc)
+            stop_process(proc)
         rclpy.try_shutdown()
     return bag
 
