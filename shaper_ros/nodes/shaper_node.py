@@ -41,7 +41,7 @@ from .params import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
 from .worker import make_pool, run_design
 from ..design.errors import SpecError
 from ..design.force_profile import Profile
-from ..design.spec import METHODS, SOLVERS, spec_from_dict
+from ..design.spec import spec_from_dict
 
 NODE_PARAMETERS = (
     ParamInfo('profile_file', '', 'string',
@@ -81,7 +81,6 @@ class ShaperNode(Node):
         # profile in service, profile waiting for the next start
         self._profile: Profile | None = None
         self._values: list[float] = []
-        self._report: dict | None = None
         self._pending: tuple[Profile, dict] | None = None
         self._profile_id = 0
         self._maneuver = 0
@@ -118,12 +117,6 @@ class ShaperNode(Node):
             return common.accept()
         changed = {p.name: p.value for p in params}
         for name, value in changed.items():
-            if name == 'design.method' and value not in METHODS:
-                return common.reject(f'design.method: expected '
-                                     f'{" | ".join(METHODS)}, got {value!r}')
-            if name == 'design.solver' and value not in SOLVERS:
-                return common.reject(f'design.solver: expected '
-                                     f'{" | ".join(SOLVERS)}, got {value!r}')
             if name == 'profile_file' and value:
                 try:
                     Profile.from_csv(value)
@@ -189,7 +182,6 @@ class ShaperNode(Node):
         """Put a profile in service and publish it (lock held)."""
         self._profile = profile
         self._values = [float(v) for v in profile.values]
-        self._report = report
         self._profile_id += 1
         self._publish_profile(profile)
         self._publish_report(report)
