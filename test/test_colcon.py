@@ -24,7 +24,8 @@ from ros_helpers import LATCHED, Probe, spinning, wait_for
 from std_msgs.msg import Float64
 
 ROOT = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('shaper_node', 'plant_simulator')
+EXECUTABLES = ('shaper_node', 'plant_simulator', 'shaper_recorder',
+               'shaper-design', 'shaper-demo', 'shaper-analyze')
 
 
 @pytest.fixture(scope='module')
