@@ -11,7 +11,9 @@ at most 0.25 s, is killed with SIGKILL.  Then:
 
 - bag A is read by two independent readers (mcap with mcap_ros2's decoder,
   and rosbags), which agree with each other, with its metadata and with
-  what a probe received over DDS;
+  what a probe received over DDS; a third, Foxglove's own TypeScript
+  libraries run in Node.js (test/foxglove/), reads both bags to the same
+  messages (bag B streamed, as Foxglove opens a file without an index);
 - its schemas are the installed .msg files with their dependencies, its
   channels carry the offered QoS and the type hashes;
 - the analyzer's figures match the design module's offline prediction on
@@ -25,6 +27,7 @@ at most 0.25 s, is killed with SIGKILL.  Then:
 import json
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import sys
@@ -37,7 +40,8 @@ from ros_helpers import (emulated_bounds, LATCHED, Probe, spinning,
 from sensor_msgs.msg import JointState
 from shaper_ros.analysis import analyze
 from shaper_ros.design import evaluate, Profile, spec_from_dict
-from shaper_ros.recording import bag_metadata, mcap_is_complete
+from shaper_ros.recording import (bag_metadata, mcap_is_complete,
+                                  read_bag)
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
@@ -167,6 +171,68 @@ def test_recorded_force_is_what_was_sent(recorded):
     assert len(sent) > 5000
     # publish time is the send stamp, the value is the sent value
     assert in_bag == sent
+
+
+FOXGLOVE = Path(__file__).resolve().parent / 'foxglove'
+
+
+@pytest.fixture(scope='module')
+def foxglove(tmp_path_factory):
+    """Install Foxglove's readers (pinned, test/foxglove) into a tmp dir."""
+    node, npm = shutil.which('node'), shutil.which('npm')
+    if node is None or npm is None:
+        pytest.skip('Node.js and npm are needed for the Foxglove check')
+    work = tmp_path_factory.mktemp('foxglove')
+    for name in ('package.json', 'package-lock.json', 'read_bag.mjs'):
+        shutil.copy(FOXGLOVE / name, work / name)
+    proc = subprocess.run([npm, 'ci', '--no-audit', '--no-fund'], cwd=work,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+    def read(bag):
+        path = next(Path(bag).glob('*.mcap'))
+        out = subprocess.run([node, str(work / 'read_bag.mjs'), str(path)],
+                             capture_output=True, text=True, timeout=300,
+                             check=True)
+        return json.loads(out.stdout)
+    return read
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_foxglove_reads_both_bags(recorded, foxglove):
+    from mcap.reader import make_reader
+    import yaml
+    a = read_with_mcap(recorded['a'])
+    fox = foxglove(recorded['a'])
+    assert fox['profile'] == 'ros2' and fox['indexed']
+    assert fox['counts'] == {t: len(msgs) for t, msgs in a.items()}
+    assert fox['force'] == [[str(log), str(pub), m.data]
+                            for log, pub, m in a['/force']]
+    assert fox['positions'] == [list(m.position)
+                                for _, _, m in a['/joint_states']]
+    layout = recorded['profile'].layout.dim
+    assert fox['profile_layout'] == [[d.label, d.size, d.stride]
+                                     for d in layout]
+    with open(next(Path(recorded['a']).glob('*.mcap')), 'rb') as f:
+        summary = make_reader(f).get_summary()
+    for channel in summary.channels.values():
+        seen = fox['channels'][channel.topic]
+        schema = summary.schemas[channel.schema_id]
+        assert seen['schema'] == schema.name
+        assert fox['schemas'][schema.name] == schema.data.decode()
+        assert seen['metadata'] == dict(channel.metadata)
+    info = yaml.safe_load(
+        fox['metadata']['rosbag2']['serialized_metadata'])
+    assert info == bag_metadata(recorded['a'])
+    # the killed bag: no index, every complete chunk streamed, CRCs valid
+    cut = foxglove(recorded['b'])
+    assert not cut['indexed'] and not cut['stream_done']
+    ours = {}
+    for message in read_bag(recorded['b']):
+        ours[message.topic] = ours.get(message.topic, 0) + 1
+    assert cut['counts'] == ours
+    assert cut['counts']['/force'] > 0.9 * fox['counts']['/force']
 
 
 def share_file(type_name: str, suffix: str) -> Path:
