@@ -348,4 +348,7 @@ def table(analysis: Analysis) -> str:
             f'{num(m.predicted["residual_energy"], "11.3e")} '
             f'{num(m.measured["residual_energy"], "11.3e")} '
             f'{num(m.measured["settling_time"], "10.3f")}')
+    lines.append(f'settle: time after tf until |output| stays within '
+                 f'{SETTLE_BAND:.0%} of its limit; - : not within the record '
+                 f'(an undamped residual vibration never settles)')
     return '\n'.join(lines)
