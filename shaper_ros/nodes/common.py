@@ -112,15 +112,16 @@ def coerce_numbers(node: Node) -> Callable[[list], list]:
     return callback
 
 
+def plain(value):
+    """Return a parameter value as plain Python data (arrays as lists)."""
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return list(value)
+    return value
+
+
 def values(node: Node, names: Iterable[str]) -> dict:
     """Return the current values of parameters as plain Python data."""
-    out = {}
-    for name in names:
-        v = node.get_parameter(name).value
-        if isinstance(v, (list, tuple)) or hasattr(v, 'tolist'):
-            v = list(v)
-        out[name] = v
-    return out
+    return {name: plain(node.get_parameter(name).value) for name in names}
 
 
 class PolledGroup(CallbackGroup):
@@ -246,6 +247,17 @@ class PeriodicThread:
                 # the stream; rclpy raises once the context shuts down
                 if not rclpy.ok():
                     break
+
+
+def run_at(thread: PeriodicThread | None, rate: float,
+           function: Callable[[], None], name: str) -> PeriodicThread:
+    """Start a :class:`PeriodicThread` at ``rate``, or retune ``thread``."""
+    if thread is None:
+        thread = PeriodicThread(rate, function, name)
+        thread.start()
+    else:
+        thread.set_rate(rate)
+    return thread
 
 
 def spin(node_factory: Callable[[], Node], args=None) -> int:

@@ -106,9 +106,7 @@ class PlantSimulator(Node):
 
     # -- parameters -----------------------------------------------------------
     def _param(self, name: str):
-        v = self.get_parameter(name).value
-        return list(v) if hasattr(v, '__len__') and not isinstance(
-            v, str) else v
+        return common.plain(self.get_parameter(name).value)
 
     @staticmethod
     def _output_row(plant, row) -> np.ndarray:
@@ -141,9 +139,7 @@ class PlantSimulator(Node):
     def _validate(self, params: list):
         if self._declaring:
             return common.accept()
-        changed = {p.name: (list(p.value) if hasattr(p.value, '__len__')
-                            and not isinstance(p.value, str) else p.value)
-                   for p in params}
+        changed = {p.name: common.plain(p.value) for p in params}
         current = common.values(self, PLANT_NAMES + ('output',
                                                      'initial_position'))
         current.update(changed)
@@ -194,12 +190,9 @@ class PlantSimulator(Node):
         self._plant_pub.publish(String(data=json.dumps(data)))
 
     def _make_timer(self) -> None:
-        rate = float(self.get_parameter('publish_rate').value)
-        if self._timer is None:
-            self._timer = common.PeriodicThread(rate, self._tick, 'states')
-            self._timer.start()
-        else:
-            self._timer.set_rate(rate)
+        self._timer = common.run_at(
+            self._timer, float(self.get_parameter('publish_rate').value),
+            self._tick, 'states')
 
     # -- integration ------------------------------------------------------------
     def _clock_ns(self) -> int:

@@ -123,9 +123,8 @@ class ShaperNode(Node):
                 except SpecError as exc:
                     return common.reject(str(exc))
         candidate = self.spec_parameters()
-        candidate.update({k: (list(v) if isinstance(v, (list, tuple))
-                              or hasattr(v, 'tolist') else v)
-                          for k, v in changed.items() if k in SPEC_NAMES})
+        candidate.update({k: common.plain(v) for k, v in changed.items()
+                          if k in SPEC_NAMES})
         try:
             spec_from_dict(spec_data(candidate, self.get_name()))
         except SpecError as exc:
@@ -146,12 +145,9 @@ class ShaperNode(Node):
             self._make_timer()
 
     def _make_timer(self) -> None:
-        rate = float(self.get_parameter('publish_rate').value)
-        if self._timer is None:
-            self._timer = common.PeriodicThread(rate, self._tick, 'force')
-            self._timer.start()
-        else:
-            self._timer.set_rate(rate)
+        self._timer = common.run_at(
+            self._timer, float(self.get_parameter('publish_rate').value),
+            self._tick, 'force')
 
     # -- publishing -------------------------------------------------------
     def _force_now(self, now: float) -> float:

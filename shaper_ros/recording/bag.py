@@ -874,11 +874,15 @@ def mcap_is_complete(mcap_path: str | os.PathLike[str]) -> bool:
     return tail[:9] == b'\x02' + struct.pack('<Q', 20) and tail[-8:] == b'\x89MCAP0\r\n'
 
 
-def _iter_bag(path: str | os.PathLike[str], topics: Iterable[str] | None
-              ) -> Iterator[tuple[int, Schema | None, Channel, Message]]:
-    """Yield (file index, schema, channel, message) of every readable message."""
-    wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
-    for index, mcap_path in enumerate(bag_files(path)):
+def _scan_bag(path: str | os.PathLike[str]
+              ) -> Iterator[tuple[Path, Schema | None, Channel | None, Message | None]]:
+    """
+    Yield ``(file, schema, channel, message)`` for every channel and message record.
+
+    A channel record comes with ``message`` None; a message with its channel (None if
+    its channel record has not come yet) and that channel's schema.
+    """
+    for mcap_path in bag_files(path):
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         for record in _mcap_records(mcap_path):
@@ -886,14 +890,25 @@ def _iter_bag(path: str | os.PathLike[str], topics: Iterable[str] | None
                 schemas[record.id] = record
             elif isinstance(record, Channel):
                 channels[record.id] = record
+                yield mcap_path, schemas.get(record.schema_id), record, None
             elif isinstance(record, Message):
                 channel = channels.get(record.channel_id)
-                if channel is None:
-                    raise McapError(f'{mcap_path}: message on channel {record.channel_id} '
-                                    'before its channel record')
-                if wanted is not None and channel.topic not in wanted:
-                    continue
-                yield index, schemas.get(channel.schema_id), channel, record
+                schema = None if channel is None else schemas.get(channel.schema_id)
+                yield mcap_path, schema, channel, record
+
+
+def _iter_bag(path: str | os.PathLike[str], topics: Iterable[str] | None
+              ) -> Iterator[tuple[Path, Schema | None, Channel, Message]]:
+    """Yield (file, schema, channel, message) of every readable message."""
+    wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
+    for mcap_path, schema, channel, message in _scan_bag(path):
+        if message is None:
+            continue
+        if channel is None:
+            raise McapError(f'{mcap_path}: message on channel {message.channel_id} '
+                            'before its channel record')
+        if wanted is None or channel.topic in wanted:
+            yield mcap_path, schema, channel, message
 
 
 def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None
@@ -952,11 +967,11 @@ def decode_messages(path: str | os.PathLike[str], topics: Iterable[str] | None =
     except ImportError as err:
         raise ImportError('decode_messages needs mcap-ros2-support '
                           '(pip install mcap-ros2-support)') from err
-    current = -1
+    current = None
     decoders: dict[int, Callable[[bytes], Any]] = {}
-    for index, schema, channel, message in _iter_bag(path, topics):
-        if index != current:    # ids are per file; so is the factory's cache
-            current, factory, decoders = index, DecoderFactory(), {}
+    for mcap_path, schema, channel, message in _iter_bag(path, topics):
+        if mcap_path != current:    # ids are per file; so is the factory's cache
+            current, factory, decoders = mcap_path, DecoderFactory(), {}
         decoder = decoders.get(channel.id)
         if decoder is None:
             decoder = factory.decoder_for(channel.message_encoding, schema)
@@ -988,23 +1003,16 @@ def bag_topics(path: str | os.PathLike[str]) -> dict[str, TopicInfo]:
     """
     counts: dict[str, int] = {}
     info: dict[str, tuple[str, str]] = {}
-    for mcap_path in bag_files(path):
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
-        for record in _mcap_records(mcap_path):
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-                schema = schemas.get(record.schema_id)
-                info.setdefault(record.topic, (
-                    schema.name if schema is not None else '',
-                    record.metadata.get('offered_qos_profiles', '')))
-                counts.setdefault(record.topic, 0)
-            elif isinstance(record, Message):
-                channel = channels.get(record.channel_id)
-                if channel is not None:
-                    counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    for _, schema, channel, message in _scan_bag(path):
+        if channel is None:
+            continue
+        if message is None:
+            info.setdefault(channel.topic, (
+                schema.name if schema is not None else '',
+                channel.metadata.get('offered_qos_profiles', '')))
+            counts.setdefault(channel.topic, 0)
+        else:
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
     return {topic: TopicInfo(info[topic][0], info[topic][1], counts.get(topic, 0))
             for topic in info}
 
