@@ -42,12 +42,12 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'shaper-design = shaper_ros.cli.design:main',
+            'shaper-design = shaper_ros.cli.shaper_design:main',
             'shaper-reproduce = shaper_ros.cli.reproduce:main',
-            'shaper-bench = shaper_ros.cli.bench:main',
+            'shaper-bench = shaper_ros.bench.design_bench:main',
             'shaper-demo = shaper_ros.cli.demo:main',
-            'shaper-bench-timer = shaper_ros.cli.bench_timer:main',
-            'shaper-bench-recorder = shaper_ros.cli.bench_recorder:main',
+            'shaper-bench-timer = shaper_ros.bench.timer_bench:main',
+            'shaper-bench-recorder = shaper_ros.bench.recorder_bench:main',
             'shaper-analyze = shaper_ros.cli.analyze:main',
             'shaper-replay = shaper_ros.cli.replay:main',
             'shaper_recorder = shaper_ros.nodes.recorder:main',

@@ -10,7 +10,7 @@ and of chains are typed out by hand, the zero-order hold is the matrix
 exponential of the augmented matrix ``[[A, B], [0, 0]]`` (scipy.linalg.expm),
 and the paper's condensed LP (Eqs. 9, 12, 13) is assembled from impulse
 responses.  Nothing imports shaper_ros.design.discrete, .evaluate or
-.baseline, so the tests can compare the package against these.
+shaper_ros.bench.paper_method, so the tests can compare the package against these.
 """
 
 import copy

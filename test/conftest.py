@@ -27,14 +27,14 @@ from builders import benchmark_sweep, SWEEP_GRID  # noqa: E402
 import pytest  # noqa: E402
 
 from shaper_ros import paper  # noqa: E402
-from shaper_ros.design import design, load_spec  # noqa: E402
+from shaper_ros.design import design_profile, load_spec  # noqa: E402
 import yaml  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
 
 def _designed(spec):
-    result = design(spec)
+    result = design_profile(spec)
     assert result.status == 'optimal', result.message
     return result
 
@@ -71,7 +71,7 @@ def minimax2(robust):
 @pytest.fixture(scope='session')
 def minimax2_printed_eps(robust):
     """Run minimax 2 with the paper's printed eps = 0.0005 (any status)."""
-    return design(paper.benchmark_spec(
+    return design_profile(paper.benchmark_spec(
         'minimax', 'test_minimax2_printed', intervals=500,
         final_time=paper.MINIMAX2_TIME_FACTOR * robust.final_time,
         energy_tolerance=0.0005, pseudo_spring=0.7))

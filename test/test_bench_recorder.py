@@ -6,7 +6,7 @@
 import json
 
 import pytest
-from shaper_ros.cli import bench_recorder
+from shaper_ros.bench import recorder_bench as bench_recorder
 
 
 def test_stamp_of_serialized_joint_state():

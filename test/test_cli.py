@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 from shaper_ros import paper
-from shaper_ros.cli import bench, design as design_cli
+from shaper_ros.bench import design_bench as bench
+from shaper_ros.cli import shaper_design as design_cli
 from shaper_ros.design import Profile
 import yaml
 
@@ -27,7 +28,7 @@ def run(module: str, *args: str, check: bool = True):
 
 
 def test_design_json_and_files(tmp_path):
-    proc = run('shaper_ros.cli.design', str(CONFIG / 'paper_nonrobust.yaml'),
+    proc = run('shaper_ros.cli.shaper_design', str(CONFIG / 'paper_nonrobust.yaml'),
                '--out', str(tmp_path), '--json', '--plot')
     report = json.loads(proc.stdout)           # stdout is one JSON object
     for key in ('status', 'method', 'final_time', 'sample_time', 'intervals',
@@ -54,7 +55,7 @@ def test_design_json_and_files(tmp_path):
 
 
 def test_design_minimax_json_keys(tmp_path):
-    proc = run('shaper_ros.cli.design', str(CONFIG / 'paper_minimax1.yaml'),
+    proc = run('shaper_ros.cli.shaper_design', str(CONFIG / 'paper_minimax1.yaml'),
                '--out', str(tmp_path), '--json', '--quiet')
     report = json.loads(proc.stdout)
     assert report['status'] == 'optimal'
@@ -71,7 +72,7 @@ def test_design_minimax_json_keys(tmp_path):
 def test_design_bad_spec_exit_code(tmp_path, text, code, match):
     spec = tmp_path / 'bad.yaml'
     spec.write_text(text)
-    proc = run('shaper_ros.cli.design', str(spec), check=False)
+    proc = run('shaper_ros.cli.shaper_design', str(spec), check=False)
     assert proc.returncode == code
     assert proc.stdout == ''
     assert re.search(match, proc.stderr), proc.stderr

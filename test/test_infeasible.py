@@ -4,7 +4,7 @@
 """
 Infeasible problems: a result with status 'infeasible' and a reason.
 
-design() must never raise on a valid spec: a start or target violating a
+design_profile() must never raise on a valid spec: a start or target violating a
 limit, a minimax tolerance or hard limit that cannot be met, or a move the
 force cannot make at all are all reported as 'infeasible' with a message
 saying what (not as 'numerical_error', which is for solver trouble).
@@ -14,7 +14,7 @@ from builders import set_path
 import pytest
 
 from shaper_ros import paper
-from shaper_ros.design import design, spec_from_dict
+from shaper_ros.design import design_profile, spec_from_dict
 
 
 def _with_constraint(limit, method='time_optimal', **design_options):
@@ -32,7 +32,7 @@ def _with_constraint(limit, method='time_optimal', **design_options):
 ])
 @pytest.mark.parametrize('method', ['time_optimal', 'robust'])
 def test_rest_state_violating_a_limit(limit, where, method):
-    result = design(_with_constraint(limit, method))
+    result = design_profile(_with_constraint(limit, method))
     assert result.status == 'infeasible'
     assert where in result.message
     assert 'position1' in result.message
@@ -47,7 +47,7 @@ def test_minimax_hard_limit_too_tight():
     data['constraints'].append({'name': 'speed1',
                                 'output': [0.0, 0.0, 1.0, 0.0],
                                 'limit': 0.1, 'objective': False})
-    result = design(spec_from_dict(data))
+    result = design_profile(spec_from_dict(data))
     assert result.status == 'infeasible', result.message
     assert 'speed1' in result.message
     assert result.profile is None
@@ -57,7 +57,7 @@ def test_minimax_eps_too_tight():
     spec = paper.benchmark_spec('minimax', 'mm_eps', intervals=100,
                                 final_time=6.6, energy_tolerance=1e-4,
                                 pseudo_spring=0.7)
-    result = design(spec)
+    result = design_profile(spec)
     assert result.status == 'infeasible', result.message
     assert 'eps = 0.0001' in result.message
 
@@ -69,7 +69,7 @@ def test_move_the_force_cannot_make():
     data = set_path(data, ('plant',), {'masses': [1.0, 1.0], 'force_on': 1})
     data['constraints'] = []
     del data['uncertainty']
-    result = design(spec_from_dict(data))
+    result = design_profile(spec_from_dict(data))
     assert result.status == 'infeasible', \
         f'{result.status}: {result.message}'
     assert result.profile is None

@@ -22,7 +22,7 @@ import pytest
 import scipy.optimize
 
 from shaper_ros import paper
-from shaper_ros.design import design, minimax_lp, parameter_samples
+from shaper_ros.design import design_profile, minimax_lp, parameter_samples
 
 SAMPLES = np.linspace(K_LOW, K_HIGH, K_SAMPLES)   # section 6: five samples
 M2 = np.eye(2)
@@ -131,7 +131,7 @@ def test_minimax_lp_solved_by_linprog():
     # interface, has the optimum the design reports (N = 100, short)
     spec = paper.benchmark_spec('minimax', 'mm_small', intervals=100,
                                 final_time=6.6, **paper.MINIMAX1)
-    result = design(spec)
+    result = design_profile(spec)
     assert result.status == 'optimal', result.message
     dlp = minimax_lp(spec, 6.6, 100, parameter_samples(spec))
     res = scipy.optimize.linprog(**dlp.lp.to_linprog())
@@ -144,19 +144,19 @@ def test_infeasible_eps_reports_a_feasible_one():
     # solver trouble); the message's claimed smallest feasible eps must be
     # right: 2 % above it designs, 2 % below it does not.
     base = {'intervals': 100, 'final_time': 6.6, 'pseudo_spring': 0.7}
-    tight = design(paper.benchmark_spec('minimax', 'mm_tight',
-                                        energy_tolerance=1e-5, **base))
+    tight = design_profile(paper.benchmark_spec('minimax', 'mm_tight',
+                                                energy_tolerance=1e-5, **base))
     assert tight.status == 'infeasible', tight.message
     assert 'eps' in tight.message
     found = re.search(r'smallest feasible eps is about ([0-9.eE+-]+)',
                       tight.message)
     assert found, tight.message
     eps_min = float(found.group(1))
-    above = design(paper.benchmark_spec('minimax', 'mm_above',
-                                        energy_tolerance=1.02 * eps_min,
-                                        **base))
-    below = design(paper.benchmark_spec('minimax', 'mm_below',
-                                        energy_tolerance=0.98 * eps_min,
-                                        **base))
+    above = design_profile(paper.benchmark_spec('minimax', 'mm_above',
+                                                energy_tolerance=1.02 * eps_min,
+                                                **base))
+    below = design_profile(paper.benchmark_spec('minimax', 'mm_below',
+                                                energy_tolerance=0.98 * eps_min,
+                                                **base))
     assert above.status == 'optimal', above.message
     assert below.status == 'infeasible', below.message

@@ -26,7 +26,7 @@ from rclpy.parameter import Parameter
 from ros_helpers import LATCHED, Probe, spinning, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
-from shaper_ros.design import design, Profile
+from shaper_ros.design import design_profile, Profile
 from shaper_ros.nodes.plant_simulator import PlantSimulator
 from shaper_ros.nodes.shaper_node import ShaperNode
 from shaper_ros.nodes.worker import make_pool
@@ -45,7 +45,7 @@ def pool():
 @pytest.fixture(scope='module')
 def benchmark():
     """Design the nonrobust benchmark offline (the node's default)."""
-    return design(paper.benchmark_spec())
+    return design_profile(paper.benchmark_spec())
 
 
 def shaper(pool, **params) -> ShaperNode:

@@ -20,7 +20,7 @@ import scipy.integrate
 import scipy.linalg
 
 from shaper_ros import paper
-from shaper_ros.design import (design, evaluate, Plant, Profile, simulate,
+from shaper_ros.design import (design_profile, evaluate, Plant, Profile, simulate,
                                SpecError, sweep)
 from shaper_ros.design.discrete import zoh
 
@@ -164,7 +164,7 @@ def test_sweep_matches_own_simulation(nonrobust):
 @pytest.fixture(scope='module')
 def oversampled():
     """Design the nonrobust benchmark with limits at 4 points an interval."""
-    result = design(paper.benchmark_spec(oversample=4))
+    result = design_profile(paper.benchmark_spec(oversample=4))
     assert result.status == 'optimal', result.message
     return result
 

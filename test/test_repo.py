@@ -77,7 +77,7 @@ def test_every_config_file_is_a_valid_spec():
 
 
 def test_readme_documents_every_node_parameter():
-    from shaper_ros.nodes.params import SPEC_PARAMETERS
+    from shaper_ros.nodes.parameters import SPEC_PARAMETERS
     from shaper_ros.nodes.plant_simulator import SIM_PARAMETERS
     from shaper_ros.nodes.shaper_node import NODE_PARAMETERS
     text = (ROOT / 'README.md').read_text()
@@ -86,7 +86,7 @@ def test_readme_documents_every_node_parameter():
 
 
 def test_shaper_params_file_is_the_benchmark():
-    from shaper_ros.nodes.params import parameters_from_spec
+    from shaper_ros.nodes.parameters import parameters_from_spec
     data = yaml.safe_load((ROOT / 'config' / 'shaper.yaml').read_text())
     params = data['/**']['ros__parameters']
     expected = parameters_from_spec(paper.BENCHMARK)
@@ -103,8 +103,8 @@ def test_shaper_params_file_is_the_benchmark():
                                   'paper_minimax1', 'three_mass_damped'])
 def test_parameters_round_trip_specs(name):
     from shaper_ros.design import spec_from_dict
-    from shaper_ros.nodes.params import (parameters_from_spec,
-                                         SPEC_PARAMETERS, spec_data)
+    from shaper_ros.nodes.parameters import (parameters_from_spec,
+                                             SPEC_PARAMETERS, spec_data)
     spec = load_spec(ROOT / 'config' / f'{name}.yaml')
     values = {p.name: p.default for p in SPEC_PARAMETERS}
     values['uncertainty.parameter'] = ''

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from shaper_ros import paper
-from shaper_ros.design import design, simulate, spec_from_dict
+from shaper_ros.design import design_profile, simulate, spec_from_dict
 
 M2 = np.eye(2)                              # m1 = m2 = 1 (section 6)
 K2 = np.array([[1.0, -1.0], [-1.0, 1.0]])   # k = 1
@@ -30,7 +30,7 @@ def unconstrained():
     data = paper.benchmark_data('time_optimal', 'unconstrained',
                                 intervals=500)
     data['constraints'] = []
-    result = design(spec_from_dict(data))
+    result = design_profile(spec_from_dict(data))
     assert result.status == 'optimal', result.message
     return result
 

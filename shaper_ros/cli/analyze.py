@@ -10,7 +10,7 @@ time beside the design module's prediction on the simulated plant.
 import argparse
 import sys
 
-from .common import dump_json, fail
+from .output import dump_json, fail
 from ..analysis import analyze, plot, table
 
 

@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 
-from .common import dump_json, fail, Progress, start_node, stop_process
+from .output import dump_json, fail, Progress, start_node, stop_process
 from .. import paper
 
 DESIGNS = (

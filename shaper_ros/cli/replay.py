@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from .common import fail, Progress
+from .output import fail, Progress
 
 
 def build_parser() -> argparse.ArgumentParser:

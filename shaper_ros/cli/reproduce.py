@@ -15,9 +15,9 @@ import sys
 
 import numpy as np
 
-from .common import clean_json, dump_json, fail, Progress
+from .output import clean_json, dump_json, fail, Progress
 from .. import paper
-from ..design import design, sweep
+from ..design import design_profile, sweep
 
 SWEEP_POINTS = 121
 LABELS = {'nonrobust': 'Nonrobust', 'robust': 'Robust',
@@ -46,34 +46,34 @@ def run_designs(intervals: int, say) -> dict:
     """Design the four profiles of section 6 (and the printed-eps check)."""
     out = {}
     say('nonrobust time-optimal design')
-    out['nonrobust'] = design(paper.benchmark_spec(intervals=intervals),
-                              progress=say)
+    out['nonrobust'] = design_profile(paper.benchmark_spec(intervals=intervals),
+                                      progress=say)
     say('robust design (sensitivity to k)')
-    out['robust'] = design(paper.benchmark_spec('robust',
-                                                intervals=intervals),
-                           progress=say)
+    out['robust'] = design_profile(paper.benchmark_spec('robust',
+                                                        intervals=intervals),
+                                   progress=say)
     if not out['robust'].ok:
         return out
     tf_r = out['robust'].final_time
     say('minimax 1 at the robust final time')
-    out['minimax1'] = design(paper.benchmark_spec(
+    out['minimax1'] = design_profile(paper.benchmark_spec(
         'minimax', 'paper_minimax1', intervals=intervals, final_time=tf_r,
         **paper.MINIMAX1), progress=say)
     tf_2 = paper.MINIMAX2_TIME_FACTOR * tf_r
     say('minimax 2 at 1.2 x the robust final time')
-    out['minimax2'] = design(paper.benchmark_spec(
+    out['minimax2'] = design_profile(paper.benchmark_spec(
         'minimax', 'paper_minimax2', intervals=intervals, final_time=tf_2,
         **paper.MINIMAX2), progress=say)
     say(f'minimax 2 with the printed eps = {paper.MINIMAX2_PRINTED_EPS}')
     printed = dict(paper.MINIMAX2,
                    energy_tolerance=paper.MINIMAX2_PRINTED_EPS)
-    out['minimax2_printed_eps'] = design(paper.benchmark_spec(
+    out['minimax2_printed_eps'] = design_profile(paper.benchmark_spec(
         'minimax', 'paper_minimax2_printed', intervals=intervals,
         final_time=tf_2, **printed), progress=say)
     for name, tf, eps in (('minimax1', tf_r, paper.MINIMAX1),
                           ('minimax2', tf_2, paper.MINIMAX2)):
         say(f'{name} with a 64-sided energy polygon (diagnostic)')
-        out[f'{name}_64gon'] = design(paper.benchmark_spec(
+        out[f'{name}_64gon'] = design_profile(paper.benchmark_spec(
             'minimax', f'paper_{name}_64gon', intervals=intervals,
             final_time=tf, polygon_sides=64, **eps), progress=say)
     return out

@@ -3,15 +3,15 @@ Design of shaped force profiles by linear programming (numpy/scipy only).
 
 The workflow is validate, build, solve, wrap::
 
-    from shaper_ros.design import load_spec, design
+    from shaper_ros.design import load_spec, design_profile
     spec = load_spec('config/paper_nonrobust.yaml')   # SpecError if malformed
-    result = design(spec)                              # DesignResult
+    result = design_profile(spec)                              # DesignResult
     result.status, result.final_time, result.profile
 
 Nothing under this package imports ROS.
 """
 
-from .designs import design, DesignResult, parameter_samples, SearchPoint
+from .designs import design_profile, DesignResult, parameter_samples, SearchPoint
 from .errors import SpecError
 from .evaluate import evaluate, Evaluation, simulate, Sweep, sweep, Trajectory
 from .force_profile import Profile
@@ -23,7 +23,7 @@ from .spec import (DesignOptions, DesignSpec, load_spec, Move, OutputLimit,
                    spec_from_dict, Uncertainty)
 
 __all__ = [
-    'DesignResult', 'SearchPoint', 'design', 'parameter_samples',
+    'DesignResult', 'SearchPoint', 'design_profile', 'parameter_samples',
     'SpecError', 'Evaluation', 'Sweep', 'Trajectory', 'evaluate', 'simulate',
     'sweep', 'DesignLP', 'minimax_lp', 'reach_lp', 'LinearProgram',
     'LPSolution', 'SolverOptions', 'solve_lp', 'Modes', 'Parameter', 'Plant',

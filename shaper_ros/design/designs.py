@@ -1,7 +1,7 @@
 """
 The paper's three designs: time-optimal, robust and minimax.
 
-``design(spec)`` validates nothing further (the spec is already valid),
+``design_profile(spec)`` validates nothing further (the spec is already valid),
 builds the LPs, solves them with HiGHS, checks the answer by an exact
 simulation that does not use the LP's state variables, post-processes it,
 and returns a :class:`DesignResult`.  Malformed input raised
@@ -253,8 +253,8 @@ def _finite(value):
 
 
 # -- entry point ------------------------------------------------------------
-def design(spec: DesignSpec, progress: Progress | None = None
-           ) -> DesignResult:
+def design_profile(spec: DesignSpec, progress: Progress | None = None
+                   ) -> DesignResult:
     """
     Design the profile the spec asks for.
 

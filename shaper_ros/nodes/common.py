@@ -18,7 +18,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-from .params import ParamInfo
+from .parameters import ParamInfo
 
 _TYPES = {
     'double': Parameter.Type.DOUBLE,

@@ -34,7 +34,7 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from . import common
-from .params import ParamInfo, plant_data, PLANT_PARAMETERS
+from .parameters import ParamInfo, plant_data, PLANT_PARAMETERS
 from ..design.discrete import Propagator
 from ..design.errors import SpecError
 from ..design.spec import plant_from_data

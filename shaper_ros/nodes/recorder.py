@@ -28,7 +28,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                        ReliabilityPolicy)
 
 from . import common
-from .params import ParamInfo
+from .parameters import ParamInfo
 from ..recording import BagWriter, qos_to_dict
 
 DEFAULT_TOPICS = ['force', 'joint_states', 'deflection', 'shaper/profile',

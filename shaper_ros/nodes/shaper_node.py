@@ -37,7 +37,7 @@ from std_msgs.msg import (Float64, Float64MultiArray, MultiArrayDimension,
 from std_srvs.srv import Trigger
 
 from . import common
-from .params import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
+from .parameters import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
 from .worker import make_pool, run_design
 from ..design.errors import SpecError
 from ..design.force_profile import Profile

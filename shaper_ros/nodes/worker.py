@@ -17,7 +17,7 @@ import traceback
 
 import numpy as np
 
-from ..design import design, evaluate, Profile, spec_from_dict
+from ..design import design_profile, evaluate, Profile, spec_from_dict
 from ..design.errors import SpecError
 
 
@@ -50,7 +50,7 @@ def run_design(spec_data: dict, profile_file: str = '') -> dict:
     try:
         if profile_file:
             return _from_file(spec, profile_file, t0)
-        result = design(spec)
+        result = design_profile(spec)
     except SpecError as exc:
         return {'ok': False, 'status': 'bad_spec', 'message': str(exc)}
     except Exception as exc:  # noqa: B902 - reported, never crashes the node

@@ -18,10 +18,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .designs import rigid_body_time
-from .discrete import sensitivity_system, zoh
-from .lp import INF, LPBuilder, solve_lp, SolverOptions
-from .spec import DesignSpec
+from ..design.designs import rigid_body_time
+from ..design.discrete import sensitivity_system, zoh
+from ..design.lp import INF, LPBuilder, solve_lp, SolverOptions
+from ..design.spec import DesignSpec
 
 
 @dataclass(frozen=True)

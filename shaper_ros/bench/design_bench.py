@@ -4,7 +4,7 @@ shaper-bench: time the paper's designs against the paper's method.
 For each N it runs, in this process, the project's design (sparse LP,
 gamma search on a resolution ladder with warm starts) and the baseline
 (condensed LP of Eqs. 9/12, bisection on tf; see
-``shaper_ros.design.baseline``), and prints wall times, their ratio, and the
+``shaper_ros.bench.paper_method``), and prints wall times, their ratio, and the
 accuracy of the final time: against a converged search (tolerance 1e-9, a
 certified bracket) and against the baseline's bracket.
 """
@@ -14,9 +14,10 @@ import statistics
 import sys
 import time
 
-from .common import dump_json, Progress
+from . import paper_method
 from .. import paper
-from ..design import baseline, design, parameter_samples
+from ..cli.output import dump_json, Progress
+from ..design import design_profile, parameter_samples
 from ..design.lp import SolverOptions
 
 
@@ -57,7 +58,7 @@ def run_case(name: str, N: int, args, say, tf_robust: float) -> dict:
     times, result = [], None
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        result = design(spec)
+        result = design_profile(spec)
         times.append(time.perf_counter() - t0)
     row = {'design': name, 'N': N, 'status': result.status,
            'project_seconds': statistics.median(times),
@@ -66,21 +67,21 @@ def run_case(name: str, N: int, args, say, tf_robust: float) -> dict:
         row['objective'] = result.objective
     else:
         row['final_time'] = result.final_time
-        tight = design(spec.with_design(time_tolerance=1e-9))
+        tight = design_profile(spec.with_design(time_tolerance=1e-9))
         row['converged_bracket'] = list(tight.bracket)
         row['tf_rel_error'] = result.final_time / tight.final_time - 1.0
     if N <= args.baseline_max:
         say(f'{name} N = {N}: baseline')
         sens = ['k1'] if name == 'robust' else []
         if name == 'minimax':
-            b = baseline.minimax(spec, parameter_samples(spec),
-                                 SolverOptions(algorithm='simplex'))
+            b = paper_method.minimax(spec, parameter_samples(spec),
+                                     SolverOptions(algorithm='simplex'))
             row['baseline_objective'] = b.objective
             if result.objective and b.objective == b.objective:
                 row['objective_rel_diff'] = result.objective / \
                     b.objective - 1.0
         else:
-            b = baseline.time_optimal(spec, sens)
+            b = paper_method.time_optimal(spec, sens)
             row['baseline_final_time'] = b.final_time
             row['baseline_bracket'] = list(b.bracket)
             row['baseline_lp_solves'] = b.lp_solves
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
     tf_robust = None
     if 'minimax' in args.designs:
         say('robust design at N = 500 for the minimax final time')
-        tf_robust = design(paper.benchmark_spec('robust')).final_time
+        tf_robust = design_profile(paper.benchmark_spec('robust')).final_time
     for name in args.designs:
         for N in args.sizes:
             say(f'{name} N = {N}: project')

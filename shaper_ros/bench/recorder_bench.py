@@ -38,7 +38,7 @@ from typing import Callable, IO
 
 import numpy as np
 
-from .common import dump_json, fail, Progress, stop_process
+from ..cli.output import dump_json, fail, Progress, stop_process
 from ..recording import bag_files, BagWriter, mcap_is_complete, qos_to_dict, read_bag
 
 #: The benchmark topic (the recorder is given it relative: ``bench/joint_states``).
@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='print one JSON object instead of the table')
     p.add_argument('--quiet', action='store_true',
                    help='no progress lines on stderr')
-    # the publisher process: python -m shaper_ros.cli.bench_recorder
+    # the publisher process: python -m shaper_ros.bench.recorder_bench
     # --publisher --rates R --seconds S --joints J --burst B
     p.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)
     return p
@@ -480,7 +480,7 @@ def run_rate(rate: float, args: argparse.Namespace, say: Progress) -> dict:
                     stdin=subprocess.DEVNULL)
             with open(pub_log, 'w') as log:
                 publisher = subprocess.Popen(
-                    [sys.executable, '-m', 'shaper_ros.cli.bench_recorder',
+                    [sys.executable, '-m', 'shaper_ros.bench.recorder_bench',
                      '--publisher', '--rates', repr(rate), '--seconds',
                      repr(args.seconds), '--joints', str(args.joints),
                      '--burst', str(args.burst)],

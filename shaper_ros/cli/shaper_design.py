@@ -12,8 +12,8 @@ import argparse
 from pathlib import Path
 import sys
 
-from .common import dump_json, fail, Progress
-from ..design import design, load_spec, SpecError
+from .output import dump_json, fail, Progress
+from ..design import design_profile, load_spec, SpecError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
         return fail(str(exc))
     say(f'{spec.name}: {spec.design.method} design, N = '
         f'{spec.design.intervals}')
-    result = design(spec, progress=say)
+    result = design_profile(spec, progress=say)
     out = Path(args.out)
     files = write_outputs(result, out)
     if args.plot and result.ok:

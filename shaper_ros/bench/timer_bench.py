@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from .common import dump_json, Progress, start_node, stop_process
+from ..cli.output import dump_json, Progress, start_node, stop_process
 
 
 def build_parser() -> argparse.ArgumentParser:
