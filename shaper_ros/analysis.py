@@ -15,14 +15,16 @@ simulator ran (``plant_simulator/plant``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .design import evaluate, Profile, spec_from_dict
+from .design import evaluate, spec_from_dict
 from .design.spec import plant_from_data
+from .interface import (absolute, decode_json, decode_profile, decode_report,
+                        DESIGN_REPORT, EVENTS_TOPIC, FORCE, JOINT_STATES,
+                        PLANT, PLANT_SIMULATOR, PROFILE)
 from .recording import decode_messages
 
 # settled once |output| stays within this fraction of its limit
@@ -109,17 +111,6 @@ class Analysis:
                 'maneuvers': [m.summary() for m in self.maneuvers]}
 
 
-def _profile(msg: Any) -> Profile:
-    n = msg.layout.dim[1].size
-    data = np.array(msg.data, dtype=float).reshape(2, n)
-    return Profile(float(data[0, 1] - data[0, 0]), data[1, :-1])
-
-
-def _report(msg: Any) -> dict:
-    values = {kv.key: kv.value for kv in msg.values}
-    return json.loads(values.get('report_json', '{}'))
-
-
 def _stamp(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 10 ** 9 + int(msg.header.stamp.nanosec)
 
@@ -168,18 +159,18 @@ def analyze(path: str | Path) -> Analysis:
     states, forces = [], []
     for topic, log_time, pub_time, msg in decode_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
-        if topic == '/shaper/events':
-            events.append(json.loads(msg.data))
-        elif topic == '/shaper/profile':
-            profiles.append((log_time, _profile(msg)))
-        elif topic == '/shaper/design_report':
-            reports.append((log_time, _report(msg)))
-        elif topic == '/plant_simulator/plant':
-            plants.append((log_time, json.loads(msg.data)))
-        elif topic == '/joint_states':
+        if topic == absolute(EVENTS_TOPIC):
+            events.append(decode_json(msg))
+        elif topic == absolute(PROFILE):
+            profiles.append((log_time, decode_profile(msg)))
+        elif topic == absolute(DESIGN_REPORT):
+            reports.append((log_time, decode_report(msg)))
+        elif topic == absolute(PLANT, PLANT_SIMULATOR):
+            plants.append((log_time, decode_json(msg)))
+        elif topic == absolute(JOINT_STATES):
             states.append((_stamp(msg), list(msg.position),
                            list(msg.velocity)))
-        elif topic == '/force':
+        elif topic == absolute(FORCE):
             forces.append((pub_time, float(msg.data)))
     notes = []
     # the n-th profile was published with the n-th report (one install)
@@ -272,58 +263,6 @@ def analyze(path: str | Path) -> Analysis:
         notes.append('no maneuver started in this recording')
     return Analysis(path=str(path), maneuvers=maneuvers, counts=counts,
                     notes=notes)
-
-
-def plot(analysis: Analysis, directory: str | Path) -> list[str]:
-    """
-    Draw force, positions, output and energy per maneuver (PNG files).
-
-    Parameters
-    ----------
-    analysis : Analysis
-        The analyzed run.
-    directory : str or Path
-        Where the files go.
-
-    Returns
-    -------
-    list of str
-        The files written.
-
-    """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    for m in analysis.maneuvers:
-        s = m.series
-        fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-        axes[0].step(s['force_t'], s['force'], where='post', lw=0.8)
-        axes[0].set_ylabel('force (N)')
-        values = ', '.join(f'{k} = {v:g}' for k, v in m.plant_values.items())
-        axes[0].set_title(f'maneuver {m.index}: {m.method}, plant {values}')
-        for i in range(s['x'].shape[1]):
-            axes[1].plot(s['t'], s['x'][:, i], label=f'x{i + 1}')
-        axes[1].set_ylabel('position (m)')
-        axes[1].legend(fontsize=8)
-        axes[2].plot(s['t'], s['y'], label=s['output'])
-        for level in (s['bound'], -s['bound']):
-            axes[2].axhline(level, color='0.5', ls='--', lw=0.8)
-        axes[2].set_ylabel(s['output'])
-        axes[3].semilogy(s['t'], np.maximum(s['energy'], 1e-16))
-        axes[3].set_ylabel('energy about target (J)')
-        axes[3].set_xlabel('time since start (s)')
-        for ax in axes:
-            ax.axvline(m.final_time, color='k', lw=0.6, alpha=0.5)
-            ax.grid(alpha=0.3)
-        fig.tight_layout()
-        name = out / f'maneuver_{m.index:02d}_{m.method}.png'
-        fig.savefig(name, dpi=110)
-        plt.close(fig)
-        files.append(str(name))
-    return files
 
 
 def table(analysis: Analysis) -> str:

@@ -28,8 +28,9 @@ BENCHMARK = {
 }
 
 # Minimax designs: eps and kp of section 6; minimax 2 runs 20 % longer.
-# The printed eps = 0.0005 of minimax 2 is infeasible (REFERENCE.md 2.6);
-# 0.005 reproduces the published residual energy.
+# The printed eps = 0.0005 of minimax 2 makes the LP infeasible (the
+# smallest feasible eps is about 0.0044); 0.005 reproduces the published
+# residual energy.
 MINIMAX1 = {'energy_tolerance': 0.03, 'pseudo_spring': 0.7}
 MINIMAX2 = {'energy_tolerance': 0.005, 'pseudo_spring': 0.7}
 MINIMAX2_PRINTED_EPS = 0.0005

@@ -1,15 +1,18 @@
-"""Plots of designs and sweeps (matplotlib, imported lazily, Agg backend)."""
+"""Plots of designs, sweeps and recorded runs (matplotlib, imported lazily, Agg backend)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 
 from .design.evaluate import simulate, Sweep
 from .design.force_profile import Profile
 from .design.spec import DesignSpec
+
+if TYPE_CHECKING:
+    from .analysis import Analysis
 
 
 def _pyplot():
@@ -233,3 +236,53 @@ def plot_postprocess(spec: DesignSpec, raw: Profile, post: Profile,
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
+
+
+def plot_analysis(analysis: Analysis, directory: str | Path) -> list[str]:
+    """
+    Draw force, positions, output and energy per maneuver (PNG files).
+
+    Parameters
+    ----------
+    analysis : shaper_ros.analysis.Analysis
+        The analyzed run.
+    directory : str or Path
+        Where the files go.
+
+    Returns
+    -------
+    list of str
+        The files written.
+
+    """
+    plt = _pyplot()
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    for m in analysis.maneuvers:
+        s = m.series
+        fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+        axes[0].step(s['force_t'], s['force'], where='post', lw=0.8)
+        axes[0].set_ylabel('force (N)')
+        values = ', '.join(f'{k} = {v:g}' for k, v in m.plant_values.items())
+        axes[0].set_title(f'maneuver {m.index}: {m.method}, plant {values}')
+        for i in range(s['x'].shape[1]):
+            axes[1].plot(s['t'], s['x'][:, i], label=f'x{i + 1}')
+        axes[1].set_ylabel('position (m)')
+        axes[1].legend(fontsize=8)
+        axes[2].plot(s['t'], s['y'], label=s['output'])
+        for level in (s['bound'], -s['bound']):
+            axes[2].axhline(level, color='0.5', ls='--', lw=0.8)
+        axes[2].set_ylabel(s['output'])
+        axes[3].semilogy(s['t'], np.maximum(s['energy'], 1e-16))
+        axes[3].set_ylabel('energy about target (J)')
+        axes[3].set_xlabel('time since start (s)')
+        for ax in axes:
+            ax.axvline(m.final_time, color='k', lw=0.6, alpha=0.5)
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        name = out / f'maneuver_{m.index:02d}_{m.method}.png'
+        fig.savefig(name, dpi=110)
+        plt.close(fig)
+        files.append(str(name))
+    return files

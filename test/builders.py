@@ -8,9 +8,10 @@ Everything here is written from the paper and from textbook mechanics, not
 from the package: the state-space matrices of the benchmark (paper Eq. 53)
 and of chains are typed out by hand, the zero-order hold is the matrix
 exponential of the augmented matrix ``[[A, B], [0, 0]]`` (scipy.linalg.expm),
-and the paper's condensed LP (Eqs. 9, 12, 13) is assembled from impulse
-responses.  Nothing imports shaper_ros.design.discrete, .evaluate or
-shaper_ros.bench.paper_method, so the tests can compare the package against these.
+and the paper's condensed LPs (time-optimal, Eqs. 9, 12, 13; minimax,
+Eqs. 28-52) are assembled from impulse responses.  Nothing imports
+shaper_ros.design.discrete, .evaluate or shaper_ros.bench.paper_method, so
+the tests can compare the package against these.
 """
 
 import copy
@@ -276,6 +277,78 @@ def bisect_final_time(feasible, lo, hi, rel_tol):
         else:
             lo = mid
     return lo, hi
+
+
+# -- the paper's condensed minimax LP (Eqs. 28-52) ---------------------------
+def condensed_minimax(final_time, intervals, ks, eps, pseudo_spring,
+                      L=DEFLECTION, target=TARGET, corners_on_axes=True):
+    """
+    Solve the paper's condensed minimax LP for the benchmark with linprog.
+
+    Variables ``[u_1 .. u_N, F]``, cost F (Eq. 28).  For every sampled
+    stiffness k: ``-F <= L x(k + 1) <= F`` at the samples 1..N through
+    Eq. 12's Toeplitz matrix (Eqs. 29-33), and the residual energy of each
+    decoupled mode inside the paper's 4-sided polygon (Eqs. 43-51):
+    ``|a + b| <= eps`` and ``|a - b| <= eps`` with ``a = etadot / sqrt 2``,
+    ``b = omega (eta - eta_f) / sqrt 2`` (Eq. 46's rows), i.e. the square
+    inscribed in the circle ``a^2 + b^2 = eps^2`` with its corners on the
+    axes (Fig. 2).  Modes from scipy.linalg.eigh(K, M), mass-normalized
+    (``V'MV = I``), rigid mode with ``omega^2 = kp`` (Eq. 42a).
+    ``|u| <= 1`` (Eq. 13); the state starts at rest at the origin.
+
+    Parameters
+    ----------
+    final_time : float
+        N Ts (s).
+    intervals : int
+        N.
+    ks : sequence of float
+        Sampled stiffnesses.
+    eps : float
+        Residual-energy tolerance (sqrt J).
+    pseudo_spring : float
+        kp of the rigid mode.
+    L : ndarray
+        Output row (default the deflection x1 - x2).
+    target : ndarray
+        Rest state at tf.
+    corners_on_axes : bool
+        False replaces the paper's polygon by the square circumscribing
+        the circle, ``|a| <= eps`` and ``|b| <= eps`` (another reading of
+        Fig. 2, for the tests that rule it out).
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        ``fun`` is F, the worst sampled |L x| (m); ``x[:-1]`` the profile.
+
+    """
+    N = intervals
+    M = np.eye(2)
+    rows, upper = [], []
+    for k in ks:
+        A, B = two_mass(k=k)
+        A_end, T = condensed_matrices(final_time, N, A, B, L)
+        for sign in (1.0, -1.0):                     # Eqs. 32a, 32b
+            rows.append(np.hstack([sign * T, -np.ones((N, 1))]))
+            upper.append(np.zeros(N))
+        lam, V = scipy.linalg.eigh(np.array([[k, -k], [-k, k]]), M)
+        stiff = np.where(lam <= 1e-9 * lam.max(), pseudo_spring, lam)
+        W = V.T @ M                                  # eta = V' M q
+        for i in range(2):
+            w = np.sqrt(stiff[i] / 2.0)
+            a = W[i] @ A_end[2:] / np.sqrt(2.0)      # per unit u
+            b = w * (W[i] @ A_end[:2])
+            b_f = w * (W[i] @ target[:2])
+            signs = ((1, 1), (1, -1), (-1, 1), (-1, -1)) if corners_on_axes \
+                else ((1, 0), (-1, 0), (0, 1), (0, -1))
+            for sa, sb in signs:
+                rows.append(np.r_[sa * a + sb * b, 0.0][None, :])
+                upper.append([eps + sb * b_f])       # Eq. 47
+    cost = np.r_[np.zeros(N), 1.0]
+    return scipy.optimize.linprog(
+        cost, A_ub=np.vstack(rows), b_ub=np.concatenate(upper),
+        bounds=[(-1.0, 1.0)] * N + [(0.0, None)], method='highs')
 
 
 # -- analytic time-optimal bang-bang ------------------------------------------

@@ -6,60 +6,26 @@ Shared helpers for tests that run ROS 2 nodes over real DDS (loopback).
 
 conftest.py sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a per-run
 ROS_DOMAIN_ID before rclpy is imported, so parallel runs do not see each
-other; nodes started as processes inherit them.
+other; nodes started as processes (shaper_ros.processes) inherit them.
+Spinning, service calls and parameter sets are shaper_ros.client's.
 """
 
-from contextlib import contextmanager
-from pathlib import Path
-import signal
-import subprocess
 import threading
 import time
 
 import numpy as np
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from shaper_ros.cli import output as cli_common
+from shaper_ros import client
 from shaper_ros.design import evaluate, Profile
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def wait_for(predicate, timeout: float = 30.0, period: float = 0.02,
              what: str = 'condition'):
     """Wait until ``predicate()`` is true; fail the test on timeout."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(period)
-    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-
-
-@contextmanager
-def spinning(*nodes):
-    """
-    Spin nodes on a single-threaded executor in a background thread.
-
-    (rclpy's MultiThreadedExecutor starves timers: ros2/rclpy#1223.)
-    """
-    executor = SingleThreadedExecutor()
-    for n in nodes:
-        executor.add_node(n)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
     try:
-        yield executor
-    finally:
-        executor.shutdown(timeout_sec=5.0)
-        for n in nodes:
-            n.destroy_node()
-        thread.join(timeout=5.0)
+        return client.wait_for(predicate, timeout, period, what)
+    except TimeoutError as exc:
+        raise AssertionError(str(exc)) from None
 
 
 class Probe(Node):
@@ -91,37 +57,14 @@ class Probe(Node):
             return [m for m in self.messages.get(topic, []) if m[0] >= t0]
 
     def call(self, srv_type, name: str, timeout: float = 120.0):
-        """Call a service and return its response (fail on timeout)."""
-        client = self.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=30.0), \
-                f'service {name} not available'
-            future = client.call_async(srv_type.Request())
-            wait_for(future.done, timeout, what=f'response of {name}')
-            return future.result()
-        finally:
-            self.destroy_client(client)
+        """Call a service and return its response."""
+        return client.call(self, name, srv_type, timeout=timeout, wait=30.0)
 
     def set_params(self, node_name: str, values: dict,
                    timeout: float = 30.0) -> list:
         """Set parameters of another node over the parameter services."""
-        client = AsyncParameterClient(self, node_name)
-        assert client.wait_for_services(timeout_sec=30.0), \
-            f'parameter services of {node_name} not available'
-        future = client.set_parameters(
-            [Parameter(k, value=v) for k, v in values.items()])
-        wait_for(future.done, timeout, what=f'set_parameters {node_name}')
-        return future.result().results
-
-
-def start_node(module: str, log: Path, *ros_args: str) -> subprocess.Popen:
-    """Start a node as its own process (the package's helper)."""
-    return cli_common.start_node(module, log, *ros_args)
-
-
-def stop_node(proc: subprocess.Popen, timeout: float = 15.0) -> int:
-    """Stop a node process with SIGINT; return its exit code."""
-    return cli_common.stop_process(proc, signal.SIGINT, timeout)
+        return client.set_parameters(self, node_name, values, timeout,
+                                     wait=30.0)
 
 
 def emulated_bounds(spec, profile, values, periods, realizations=12):

@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 
+from builders import condensed_minimax
 import numpy as np
 import pytest
 from shaper_ros import paper
@@ -60,7 +61,14 @@ def test_design_minimax_json_keys(tmp_path):
     report = json.loads(proc.stdout)
     assert report['status'] == 'optimal'
     assert report['worst_case_parameter'] == {'k1': 0.7}   # paper: at k=0.7
-    assert report['worst_case_output'] == pytest.approx(0.18, rel=0.05)
+    # the paper's condensed minimax LP (builders.py) at the config's tf:
+    # its F up to the peaks between samples (Table 1's 0.1802 is 2.3 %
+    # lower, see test_paper_section6.py)
+    data = yaml.safe_load((CONFIG / 'paper_minimax1.yaml').read_text())
+    ref = condensed_minimax(data['design']['final_time'], 500,
+                            np.linspace(0.7, 1.3, 5), 0.03, 0.7)  # sec. 6
+    assert ref.status == 0, ref.message
+    assert report['worst_case_output'] == pytest.approx(ref.fun, rel=2e-3)
     assert proc.stderr == ''
 
 
@@ -103,13 +111,49 @@ def test_reproduce_table_and_figures(tmp_path):
         0.1485, rel=0.01)
     assert rows['nonrobust', 'max_deflection']['project'] == pytest.approx(
         0.3809, rel=0.01)
-    # every row off by more than 1 % has an explanation line
-    off = [k for k, r in rows.items() if abs(r['relative_difference']) > 0.01]
-    for design, term in off:
-        label = {'minimax1': 'Minimax 1', 'minimax2': 'Minimax 2',
-                 'robust': 'Robust', 'nonrobust': 'Nonrobust'}[design]
-        assert any(n.startswith(f'{label}, {term}') for n in out['notes'])
-    assert any('printed eps = 0.0005: infeasible' in n for n in out['notes'])
+    # off by more than 1 %: only the minimax worst deflections (the known
+    # gaps of test_paper_section6.py, about +2.3 % and +6.3 %)
+    off = {k for k, r in rows.items() if abs(r['relative_difference']) > 0.01}
+    assert off == {('minimax1', 'max_deflection'),
+                   ('minimax2', 'max_deflection')}
+    notes = out['notes']
+    ks = np.linspace(0.7, 1.3, 5)
+    for name, label, design in (('minimax1', 'Minimax 1', paper.MINIMAX1),
+                                ('minimax2', 'Minimax 2', paper.MINIMAX2)):
+        row = rows[name, 'max_deflection']
+        # the printed figure is the paper's condensed minimax LP (written
+        # independently in builders.py) at the same tf, up to the peaks
+        # between samples
+        ref = condensed_minimax(out['designs'][name]['final_time'], 500, ks,
+                                design['energy_tolerance'],
+                                design['pseudo_spring'])
+        assert ref.status == 0, ref.message
+        assert row['project'] == pytest.approx(ref.fun, rel=2e-3)
+        # its note names both figures and says what the independent LP
+        # showed
+        (note,) = [n for n in notes
+                   if n.startswith(f'{label}, max_deflection')]
+        assert f"{row['project']:.4f} against the paper's " \
+               f"{row['paper']:.4f}" in note, note
+        assert 'an independent LP agrees with this figure' in note, note
+        assert 'not a solver or formulation artefact' in note, note
+    # one note says what was ruled out (each claim: test_minimax.py)
+    (gap,) = [n for n in notes if n.startswith('Minimax deflections')]
+    for cause in ('confirmed by an independent LP', 'Ruled out: N (',
+                  'kp (no effect', 'peaks between samples (',
+                  'the polygon (', 'the time convention (',
+                  'not explained'):
+        assert cause in gap, (cause, gap)
+    (printed,) = [n for n in notes if 'printed eps' in n]
+    assert printed.startswith('Minimax 2 with the printed eps = 0.0005: '
+                              'infeasible'), printed
+    assert 'eps = 0.005 reproduces' in printed, printed
+    (times,) = [n for n in notes if n.startswith('Final times')]
+    assert 'the move lasts N Ts; the paper reports (N - 1) Ts' in times
+    # no citation of files outside the repository
+    text = (tmp_path / 'table1.md').read_text()
+    assert 'REFERENCE' not in text and not any('REFERENCE' in n
+                                               for n in notes)
     names = sorted(Path(f).name for f in out['figures'])
     assert [n[:4] for n in names] == ['fig3', 'fig4', 'fig5', 'fig6', 'fig7',
                                       'fig8', 'fig9']

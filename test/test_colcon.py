@@ -20,7 +20,9 @@ import sys
 from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
-from ros_helpers import LATCHED, Probe, spinning, wait_for
+from ros_helpers import Probe, wait_for
+from shaper_ros.client import spinning
+from shaper_ros.interface import LATCHED
 from std_msgs.msg import Float64
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -21,17 +21,18 @@ messages (at their send stamps) through the exact ZOH model reproduces
 the published states.
 """
 
-import json
 import time
 
 import numpy as np
 import pytest
-from ros_helpers import (emulated_bounds, LATCHED, Probe, spinning, start_node,
-                         stop_node, wait_for)
+from ros_helpers import emulated_bounds, Probe, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
-from shaper_ros.design import Profile
+from shaper_ros.client import spinning
 from shaper_ros.design.discrete import zoh
+from shaper_ros.interface import (decode_json, decode_profile, LATCHED,
+                                  parse_started)
+from shaper_ros.processes import start_node, stop_process
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
@@ -117,7 +118,7 @@ def system(ros, tmp_path_factory):
             wait_for(lambda: profiles, 90, what='the shaper profile')
             yield probe, profiles, logs
     finally:
-        codes = [stop_node(p) for p in (shp, sim)]
+        codes = [stop_process(p) for p in (shp, sim)]
         assert codes == [0, 0], [(p.log_path.read_text()[-2000:])
                                  for p in (shp, sim)]
 
@@ -131,11 +132,22 @@ def maneuver(probe, spec, profile, values):
     t_call = time.time_ns()
     resp = probe.call(Trigger, '/shaper/start')
     assert resp.success, resp.message
-    time.sleep(profile.final_time + 1.0)
+    number = parse_started(resp.message)[0]
+
+    def complete() -> bool:
+        return any(e['event'] == 'complete' and e['maneuver'] == number
+                   for e in (decode_json(m) for _, m, _ in
+                             probe.since('/shaper/events', 0.0)))
+    wait_for(complete, profile.final_time + 30.0,
+             what=f'maneuver {number} to complete')
+    # and 1 s of the plant's states after it, received
+    t_done = time.monotonic()
+    wait_for(lambda: probe.since('/joint_states', t_done + 1.0), 30.0,
+             what='1 s of states after the maneuver')
     # the maneuver's start stamp, from the shaper's start event
-    starts = [json.loads(m.data)['stamp'] for _, m, _ in
+    starts = [decode_json(m)['stamp'] for _, m, _ in
               probe.since('/shaper/events', 0.0)
-              if json.loads(m.data)['event'] == 'start']
+              if decode_json(m)['event'] == 'start']
     t_start = int(starts[-1] * 1e9)
     assert t_start > t_call
     states = probe.since('/joint_states', 0.0)
@@ -167,10 +179,7 @@ def maneuver(probe, spec, profile, values):
 @pytest.mark.parametrize('k', [1.0, 0.7])
 def test_simulated_response_matches_offline_prediction(system, k):
     probe, profiles, logs = system
-    msg = profiles[-1][1]
-    n = msg.layout.dim[1].size
-    data = np.array(msg.data).reshape(2, n)
-    profile = Profile(float(data[0, 1]), data[1, :-1])
+    profile = decode_profile(profiles[-1][1])
     spec = paper.benchmark_spec()
     values = {'k1': k}
     if k != 1.0:

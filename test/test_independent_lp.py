@@ -85,8 +85,9 @@ def test_condensed_lp_at_project_bracket_n500(nonrobust):
     feasible = _feasible('nonrobust', 500)
     assert feasible(nonrobust.final_time)
     assert not feasible(nonrobust.bracket[0])
-    # REFERENCE.md 2.1: the paper's 5.9287 s is (N - 1) Ts; as N Ts it is
-    # too short for the move (the optimum N Ts is 5.9406 s)
+    # the paper's 5.9287 s (section 6) is (N - 1) Ts of its N = 500
+    # design; as N Ts it is too short for the move (the optimum N Ts is
+    # 5.9406 s)
     assert not feasible(5.9287)
 
 

@@ -14,8 +14,9 @@ robust designs (paper Fig. 9).
 
 import re
 
-from builders import (DEFLECTION, DELTA, fine_states, K_HIGH, K_LOW,
-                      K_SAMPLES, mode_energy_terms, sample_states,
+from builders import (benchmark_sweep, condensed_minimax, DEFLECTION, DELTA,
+                      fine_states, K_HIGH, K_LOW, K_SAMPLES,
+                      mode_energy_terms, sample_states, SWEEP_GRID,
                       two_mass)
 import numpy as np
 import pytest
@@ -137,6 +138,76 @@ def test_minimax_lp_solved_by_linprog():
     res = scipy.optimize.linprog(**dlp.lp.to_linprog())
     assert res.status == 0, res.message
     assert res.x[dlp.scalar] == pytest.approx(result.objective, rel=1e-6)
+
+
+@pytest.mark.parametrize('design, final_time', [
+    (paper.MINIMAX1, 6.6),            # minimax 1: eps = 0.03
+    (paper.MINIMAX2, 1.2 * 6.6),      # minimax 2: eps = 0.005, 20 % longer
+])
+@pytest.mark.parametrize('intervals', [100, 200])
+def test_minimax_agrees_with_the_papers_condensed_lp(design, final_time,
+                                                     intervals):
+    # The paper's own form (Eqs. 28-52: dense Toeplitz output rows, the
+    # 4-sided polygon of Eq. 43 on mass-normalized modes, kp = 0.7),
+    # written in builders.py and solved by linprog, against the project's
+    # sparse state-as-variable LP: the same optimum F.  Both are LPs solved
+    # to HiGHS's 1e-7 feasibility tolerance; they agree to ~1e-9.
+    spec = paper.benchmark_spec('minimax', 'mm_cross', intervals=intervals,
+                                final_time=final_time, **design)
+    result = design_profile(spec)
+    assert result.status == 'optimal', result.message
+    ref = condensed_minimax(final_time, intervals, SAMPLES,
+                            design['energy_tolerance'],
+                            design['pseudo_spring'])
+    assert ref.status == 0, ref.message
+    # the project's objective is F as a fraction of delta; ref.fun is in m
+    assert result.objective * DELTA == pytest.approx(ref.fun, rel=1e-6)
+
+
+@pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
+def test_minimax_gap_causes_ruled_out(robust, name):
+    # shaper-reproduce explains the gap between the project's minimax
+    # deflections and Table 1 by what it is not; each claim, checked with
+    # the independent condensed LP (builders.py) at N = 200.
+    design = paper.MINIMAX1 if name == 'minimax1' else paper.MINIMAX2
+    eps, kp = design['energy_tolerance'], design['pseudo_spring']
+    factor = 1.0 if name == 'minimax1' else paper.MINIMAX2_TIME_FACTOR
+    tf = factor * robust.final_time
+
+    def solve(t=tf, n=200, e=eps, p=kp, **kw):
+        res = condensed_minimax(t, n, SAMPLES, e, p, **kw)
+        assert res.status == 0, res.message
+        return res
+    base = solve()
+    # kp has no effect (the flexible mode's polygon binds)
+    for p in (0.1, 5.0):
+        assert solve(p=p).fun == pytest.approx(base.fun, rel=1e-6)
+    # N: less than 0.5 % from N = 100 to 500
+    assert solve(n=100).fun == pytest.approx(solve(n=500).fun, rel=5e-3)
+    # the paper's 6.5924 s taken as N Ts (not (N - 1) Ts) makes F larger
+    assert solve(t=factor * 6.5924).fun > base.fun
+    # F falls about 7 % per 1 % of tf; Table 1's F would need a tf 0.3 %
+    # (minimax 1) or 0.7 % (minimax 2) longer: no one consistent offset
+    slope = (solve(t=1.01 * tf).fun / base.fun - 1) / 0.01
+    assert -9 < slope < -5
+    longer = {'minimax1': 1.003, 'minimax2': 1.007}[name]
+    assert solve(t=longer * tf).fun == pytest.approx(
+        paper.paper_value('max_deflection', name), rel=5e-3)
+    # the polygon: Eq. 43 (corners on the axes) reproduces Table 1's
+    # sqrt(E) within 1 %; a circumscribed square, or eps scaled by sqrt 2
+    # either way (unnormalized modes), misses it by 6 % or more
+    table = paper.paper_value('sqrt_energy', name)
+
+    def sqrt_energy(res):
+        return benchmark_sweep(res.x[:-1], tf / 200, SWEEP_GRID, 8)[0].max()
+    assert sqrt_energy(base) == pytest.approx(table, rel=0.01)
+    for other in (solve(corners_on_axes=False),
+                  solve(e=eps / np.sqrt(2), corners_on_axes=False),
+                  solve(e=eps * np.sqrt(2))):
+        assert abs(sqrt_energy(other) / table - 1) >= 0.06
+    # eps / sqrt 2 with the paper's polygon is infeasible
+    res = condensed_minimax(tf, 200, SAMPLES, eps / np.sqrt(2), kp)
+    assert res.status == 2
 
 
 def test_infeasible_eps_reports_a_feasible_one():

@@ -4,7 +4,7 @@
 """
 The shaper and plant-simulator nodes, in-process over real DDS (loopback).
 
-Nodes run on a multi-threaded executor in this process and talk to a probe
+Nodes run on a single-threaded executor in this process and talk to a probe
 node through Fast DDS; the shaper's designs run in its worker process.  What
 they must do: publish the profile and report (latched), validate parameters
 in the on-set callback (each bad value rejected with a reason, the node
@@ -14,7 +14,6 @@ infeasible, start and stop, and in the simulator reject non-finite forces
 and drop the force after the command timeout.
 """
 
-import json
 import math
 import re
 import time
@@ -23,10 +22,13 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from ros_helpers import LATCHED, Probe, spinning, wait_for
+from ros_helpers import Probe, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
-from shaper_ros.design import design_profile, Profile
+from shaper_ros.client import spinning
+from shaper_ros.design import design_profile
+from shaper_ros.interface import (decode_json, decode_profile, decode_report,
+                                  LATCHED)
 from shaper_ros.nodes.plant_simulator import PlantSimulator
 from shaper_ros.nodes.shaper_node import ShaperNode
 from shaper_ros.nodes.worker import make_pool
@@ -54,19 +56,6 @@ def shaper(pool, **params) -> ShaperNode:
     return ShaperNode(pool=pool, parameter_overrides=overrides)
 
 
-def profile_of(msg: Float64MultiArray) -> Profile:
-    """Decode the ~/profile message (2 x (N + 1): time row, force row)."""
-    n = msg.layout.dim[1].size
-    data = np.array(msg.data).reshape(2, n)
-    return Profile(float(data[0, 1] - data[0, 0]), data[1, :-1])
-
-
-def report_of(msg: DiagnosticStatus) -> dict:
-    """Decode the ~/design_report message."""
-    values = {kv.key: kv.value for kv in msg.values}
-    return json.loads(values['report_json'])
-
-
 def test_profile_and_report_are_latched(ros, pool, benchmark):
     node = shaper(pool, publish_rate=100.0)
     probe = Probe('probe_latched')
@@ -81,13 +70,13 @@ def test_profile_and_report_are_latched(ros, pool, benchmark):
         msg = profiles[-1][1]
         assert [d.label for d in msg.layout.dim] == ['time_s,force_N',
                                                      'sample']
-        got = profile_of(msg)
+        got = decode_profile(msg)
         # the node's design equals the offline design of the same spec
         assert got.sample_time == pytest.approx(
             benchmark.profile.sample_time, rel=1e-12)
         assert got.values == pytest.approx(benchmark.profile.values,
                                            abs=1e-12)
-        report = report_of(reports[-1][1])
+        report = decode_report(reports[-1][1])
         assert report['method'] == 'time_optimal'
         assert report['final_time'] == pytest.approx(benchmark.final_time,
                                                      rel=1e-12)
@@ -205,8 +194,8 @@ def test_redesign_idle_then_during_a_maneuver(ros, pool, benchmark):
         wait_for(lambda: not node.running, 15, what='maneuver end')
         # the start event carries the maneuver's start stamp (system clock,
         # as the messages' send stamps)
-        start = [json.loads(m.data) for _, m, _ in events
-                 if json.loads(m.data)['event'] == 'start'][-1]['stamp']
+        start = [decode_json(m) for _, m, _ in events
+                 if decode_json(m)['event'] == 'start'][-1]['stamp']
         sent = [m for m in forces if m[0] >= t_start - 0.5]
         elapsed = np.array([info['source_timestamp'] * 1e-9 - start
                             for _, _, info in sent])
@@ -224,7 +213,7 @@ def test_redesign_idle_then_during_a_maneuver(ros, pool, benchmark):
                 ok += 1
                 assert v == pytest.approx(window[0], abs=1e-12)
         assert ok > 300
-        kinds = [json.loads(m.data)['event'] for _, m, _ in events]
+        kinds = [decode_json(m)['event'] for _, m, _ in events]
         assert 'complete' in kinds
         # the pending nonrobust design took effect when the maneuver ended
         assert node.profile.final_time == pytest.approx(
@@ -249,10 +238,20 @@ def test_infeasible_redesign_keeps_the_old_profile(ros, pool):
         assert resp.message.startswith('infeasible')
         assert 'previous profile stays in service' in resp.message
         assert node.profile is old
-        time.sleep(0.5)
-        assert len(profiles) == count          # nothing new published
         assert probe.call(Trigger, '/shaper/start').success
         assert node.profile is old
+        assert probe.call(Trigger, '/shaper/stop').success
+        # nothing was published for the infeasible redesign: the next
+        # profile on the topic (one reliable publisher, in order) is the
+        # next feasible design's, minimax 2 with eps = 0.005
+        probe.set_params('shaper', {'design.energy_tolerance': 0.005})
+        resp = probe.call(Trigger, '/shaper/redesign')
+        assert resp.success, resp.message
+        assert node.profile is not old
+        wait_for(lambda: len(profiles) > count, 30, what='the next profile')
+        assert len(profiles) == count + 1
+        assert decode_profile(profiles[-1][1]).values == pytest.approx(
+            node.profile.values, abs=1e-12)
 
 
 def test_start_and_stop(ros, pool):
@@ -265,14 +264,16 @@ def test_start_and_stop(ros, pool):
         assert resp.success and 'started' in resp.message
         again = probe.call(Trigger, '/shaper/start')
         assert not again.success and 'running' in again.message
-        time.sleep(0.3)
-        assert any(m.data != 0.0 for _, m, _ in forces)
+        wait_for(lambda: any(m.data != 0.0 for _, m, _ in forces), 5,
+                 what='a non-zero force of the maneuver')
         resp = probe.call(Trigger, '/shaper/stop')
         assert resp.success and 'stopped' in resp.message
         t_stop = time.monotonic()
-        time.sleep(0.3)
-        after = [m.data for t, m, _ in forces if t > t_stop + 0.02]
-        assert len(after) > 20 and all(v == 0.0 for v in after)
+
+        def after() -> list:
+            return [m.data for t, m, _ in forces if t > t_stop + 0.02]
+        wait_for(lambda: len(after()) > 20, 5, what='forces after the stop')
+        assert all(v == 0.0 for v in after())
         assert not node.running
 
 
@@ -315,12 +316,16 @@ def test_simulator_command_timeout(ros):
         probe.call(Trigger, '/plant_simulator/reset')
         pub.publish(Float64(data=1.0))
         wait_for(lambda: sim.state()[2] == 1.0, 5, what='force applied')
-        time.sleep(timeout + 0.3)
+        wait_for(lambda: sim.state()[2] == 0.0, 5,
+                 what='the force dropped after the command timeout')
+        t_drop = time.monotonic()
         t, x, u = sim.state()
-        assert u == 0.0
         # momentum: 1 N for exactly the timeout (from the message's send
         # time to send time + timeout) gives m1 v1 + m2 v2 = 0.2 N s
         assert x[2] + x[3] == pytest.approx(1.0 * timeout, rel=0.05)
+        # a state sent after the drop (200 Hz: several within 50 ms)
+        wait_for(lambda: probe.since('/joint_states', t_drop + 0.05), 5,
+                 what='states after the drop')
         last = states[-1][1]
         assert list(last.effort) == [0.0, 0.0]
         assert list(last.name) == ['mass1', 'mass2']

@@ -33,13 +33,17 @@ import subprocess
 import sys
 import time
 
+from builders import (DEFLECTION, fine_states, mechanical_energy, TARGET,
+                      two_mass)
 import numpy as np
 import pytest
-from ros_helpers import (emulated_bounds, LATCHED, Probe, spinning,
-                         start_node, stop_node, wait_for)
+from ros_helpers import emulated_bounds, Probe, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros.analysis import analyze
-from shaper_ros.design import evaluate, Profile, spec_from_dict
+from shaper_ros.client import spinning
+from shaper_ros.design import Profile, spec_from_dict
+from shaper_ros.interface import LATCHED
+from shaper_ros.processes import start_node, stop_process
 from shaper_ros.recording import (bag_metadata, mcap_is_complete,
                                   read_bag)
 from std_msgs.msg import Float64, Float64MultiArray, String
@@ -64,7 +68,18 @@ def run_maneuver(probe, k: float) -> None:
                    json.loads(m.data)['maneuver'] == maneuver
                    for _, m, _ in probe.since('/shaper/events', 0.0))
     wait_for(done, 60, what=f'maneuver {maneuver} to complete')
-    time.sleep(1.5)
+    # the plant's states for 1.5 s after the move (the analysis' settling
+    # window), received
+    t_done = time.monotonic()
+    wait_for(lambda: probe.since('/joint_states', t_done + 1.5), 30,
+             what=f'1.5 s of states after maneuver {maneuver}')
+
+
+def recorders_subscribed(probe, count: int) -> bool:
+    """Tell whether ``count`` recorders subscribe to every topic of TOPICS."""
+    return all(sum(info.node_name == 'shaper_recorder' for info in
+                   probe.get_subscriptions_info_by_topic(topic)) >= count
+               for topic in TOPICS)
 
 
 @pytest.fixture(scope='module')
@@ -89,16 +104,17 @@ def recorded(ros, tmp_path_factory):
     try:
         with spinning(probe):
             wait_for(lambda: profiles, 90, what='the shaper profile')
-            time.sleep(2.0)                 # both recorders subscribed
+            wait_for(lambda: recorders_subscribed(probe, 2), 30,
+                     what='both recorders subscribed to every topic')
             for k in (1.0, 0.7):
                 run_maneuver(probe, k)
             forces = list(probe.messages['/force'])
             rec_b.send_signal(signal.SIGKILL)
             rec_b.wait(timeout=10)
-            assert stop_node(rec_a) == 0, (root / 'rec_a.log').read_text()
+            assert stop_process(rec_a) == 0, (root / 'rec_a.log').read_text()
     finally:
         for proc in (shp, sim, rec_a, rec_b):
-            stop_node(proc)
+            stop_process(proc)
     return {'a': bag_a, 'b': bag_b, 'forces': forces, 'root': root,
             'profile': profiles[-1][1]}
 
@@ -310,20 +326,31 @@ def test_analysis_matches_offline_prediction(recorded):
         data = np.array(recorded['profile'].data).reshape(2, n)
         profile = Profile(float(data[0, 1]), data[1, :-1])
         values = {'k1': m.plant_values['k1']}
-        # the offline prediction, computed here
-        ideal = evaluate(spec, profile, values)
-        assert m.predicted['max_output'] == pytest.approx(
-            ideal.peaks['deflection'], rel=1e-12)
+        # the offline prediction, simulated here independently of the
+        # package: the hand-written Eq. 53 model of the recorded plant, exact
+        # ZOH, 32 points per interval (builders.py)
+        plant, move = m.report['spec']['plant'], m.report['spec']['move']
+        assert plant['masses'] == [1.0, 1.0] and plant['force_on'] == 1
+        assert move['from'] == [0.0, 0.0] and move['to'] == [1.0, 1.0]
+        k = m.plant_values['k1']
+        A, B = two_mass(k=k)
+        _, X, _ = fine_states(A, B, profile.values, profile.sample_time,
+                              np.zeros(4), 32)
+        peak = float(np.abs(X @ DEFLECTION).max())
+        energy = float(mechanical_energy(X[-1], np.eye(2),
+                                         np.array([[k, -k], [-k, k]]),
+                                         TARGET[:2]))
+        assert m.predicted['max_output'] == pytest.approx(peak, rel=1e-6)
+        assert m.predicted['residual_energy'] == pytest.approx(
+            energy, rel=1e-6, abs=1e-12)
         during = src[(src >= m.start_ns) &
                      (src <= m.start_ns + int(m.final_time * 1e9))]
         _, dpeak, denergy = emulated_bounds(spec, profile, values,
                                             np.diff(during) * 1e-9)
         assert m.measured['max_output'] == pytest.approx(
-            ideal.peaks['deflection'],
-            abs=2 * dpeak + 5e-4 * ideal.peaks['deflection'])
+            peak, abs=2 * dpeak + 5e-4 * peak)
         assert m.measured['residual_energy'] == pytest.approx(
-            ideal.residual_energy,
-            abs=2 * denergy + 5e-4 * ideal.residual_energy)
+            energy, abs=2 * denergy + 5e-4 * energy)
         # the recorded design report is the design's own (nominal) figure
         assert m.report['final_time'] == pytest.approx(profile.final_time)
         assert m.measured['final_time'] == pytest.approx(
@@ -373,9 +400,13 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
                  str((t1 - t0) * 1e-9), '--quiet'],
                 capture_output=True, text=True, timeout=120)
             assert proc.returncode == 0, proc.stderr
-            time.sleep(0.5)
+            # a state received after the replay ended: the earlier ones
+            # (one reliable publisher, in order) are all in
+            t_end = time.monotonic()
+            wait_for(lambda: probe.since('/joint_states', t_end), 10,
+                     what='the states after the replay')
     finally:
-        stop_node(sim)
+        stop_process(sim)
     # the replayed deflection against the recorded one
     pos = np.array([m.position for _, m, _ in states])
     replayed = np.abs(pos[:, 0] - pos[:, 1]).max()

@@ -34,11 +34,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Qos
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2.metadata import parse_qos
 from sensor_msgs.msg import JointState
 
 from shaper_ros.recording import bag_metadata, bag_topics, BagWriter, decode_messages
 from shaper_ros.recording import dict_to_qos, INFINITE_DURATION, mcap_is_complete
-from shaper_ros.recording import MessageTypeError, qos_from_yaml, qos_profile_yaml
+from shaper_ros.recording import MessageTypeError, normalize_qos, qos_from_yaml
+from shaper_ros.recording import qos_profile_yaml
 from shaper_ros.recording import qos_to_dict, read_bag, ros2msg_schema, type_hash
 from shaper_ros.recording.schema import field_types
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
@@ -400,6 +403,58 @@ def test_metadata_yaml_and_rosbag2_record(recorded):
     check_bag_metadata(yaml.safe_load(records[0].metadata['serialized_metadata']), written)
     check_bag_metadata(bag_metadata(directory / 'roundtrip_0.mcap'), written)
     assert mcap_is_complete(directory / 'roundtrip_0.mcap')
+
+
+def without_file_names(meta):
+    """Bag metadata with the file name and ros_distro blanked (where rosbags differs)."""
+    meta = dict(meta, relative_file_paths=['*'], ros_distro='*')
+    meta['files'] = [dict(f, path='*') for f in meta['files']]
+    return meta
+
+
+def summary_of(mcap_path):
+    """Header, channels by topic, schemas by id and the rosbag2 record of a closed file."""
+    with open(mcap_path, 'rb') as stream:
+        reader = make_reader(stream)
+        header, summary = reader.get_header(), reader.get_summary()
+        record = next(m for m in reader.iter_metadata() if m.name == 'rosbag2')
+    channels = {c.topic: c for c in summary.channels.values()}
+    return header, channels, summary.schemas, record.metadata['serialized_metadata']
+
+
+def test_same_files_as_rosbags_writer(recorded, tmp_path):
+    """The rosbag2 writer of rosbags, fed the same messages, writes the same metadata."""
+    directory, written, qos = recorded
+    theirs = tmp_path / 'theirs'
+    writer = Writer(theirs, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer:
+        connections = {topic: writer.add_connection(
+            topic, type_name, msgdef=ros2msg_schema(type_name), rihs01=type_hash(type_name),
+            offered_qos_profiles=parse_qos([normalize_qos(p) for p in qos[topic]]))
+            for topic, type_name in TYPES.items()}
+        for topic, _, data, log_ns, _, _ in written:
+            writer.write(connections[topic], log_ns, data)
+    ours, other = (yaml.safe_load((d / 'metadata.yaml').read_text()) for d in (directory, theirs))
+    assert without_file_names(ours['rosbag2_bagfile_information']) == without_file_names(
+        other['rosbag2_bagfile_information'])
+    our_header, our_channels, our_schemas, our_record = summary_of(
+        directory / 'roundtrip_0.mcap')
+    header, channels, schemas, record = summary_of(theirs / 'theirs.mcap')
+    assert our_header.profile == header.profile == 'ros2'
+    assert without_file_names(yaml.safe_load(our_record)) == without_file_names(
+        yaml.safe_load(record))
+    for topic, channel in our_channels.items():
+        their = channels[topic]
+        assert channel.message_encoding == their.message_encoding == 'cdr'
+        ours_schema, their_schema = our_schemas[channel.schema_id], schemas[their.schema_id]
+        assert (ours_schema.name, ours_schema.encoding, ours_schema.data) == (
+            their_schema.name, their_schema.encoding, their_schema.data)
+        assert yaml.safe_load(channel.metadata['offered_qos_profiles']) == yaml.safe_load(
+            their.metadata['offered_qos_profiles'])
+        # rosbag2 Jazzy also stores the type hash in the channel; rosbags only in the YAML.
+        assert set(their.metadata) <= set(channel.metadata)
+        assert channel.metadata['topic_type_hash'] == type_hash(TYPES[topic])
 
 
 # ------------------------------------------------------------------ writer behaviour

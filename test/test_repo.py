@@ -57,16 +57,29 @@ def test_package_xml_follows_ament_python():
     ('paper_minimax1', 'minimax', paper.MINIMAX1),
     ('paper_minimax2', 'minimax', paper.MINIMAX2),
 ])
-def test_config_files_are_the_paper_benchmark(name, method, design_keys):
+def test_config_files_are_the_paper_benchmark(request, name, method,
+                                              design_keys):
     data = yaml.safe_load((ROOT / 'config' / f'{name}.yaml').read_text())
     expected = paper.benchmark_data(method, name, **design_keys)
     final_time = data['design'].pop('final_time', None)
     assert data == expected
     if method == 'minimax':
-        # the configs carry the robust design's N Ts at N = 500 (x 1.2 for
-        # minimax 2), rounded to 1e-5 s
+        # Section 6: minimax 1 runs for the robust design's tf, minimax 2
+        # 20 % longer.  The paper's robust tf = 6.5924 s is (N - 1) Ts at
+        # N = 500; the move lasts N Ts = 6.5924 * 500 / 499 s.  Within the
+        # 0.05 % agreement asked of final times: the 4 printed digits alone
+        # (+-5e-5 s) are tighter than the paper's own search resolution (the
+        # robust design here gives (N - 1) Ts = 6.59253 s).
         factor = 1.0 if name.endswith('1') else paper.MINIMAX2_TIME_FACTOR
-        assert final_time == pytest.approx(6.60575 * factor, abs=2e-5)
+        assert final_time == pytest.approx(6.5924 * 500 / 499 * factor,
+                                           rel=5e-4)
+        # and the robust design's N Ts at N = 500 as designed now (x 1.2),
+        # rounded to 1e-5 s, up to the resolution of its tf search
+        robust = request.getfixturevalue('robust')
+        assert robust.intervals == 500
+        resolution = robust.spec.design.time_tolerance * robust.final_time
+        assert final_time == pytest.approx(robust.final_time * factor,
+                                           abs=5e-6 + resolution * factor)
 
 
 def test_every_config_file_is_a_valid_spec():

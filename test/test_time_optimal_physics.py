@@ -114,9 +114,10 @@ def test_input_limit_everywhere(nonrobust, robust, minimax1, minimax2,
 
 
 def test_unconstrained_switch_times_solved_analytically(analytic_bang_bang):
-    # REFERENCE.md 2.2: switches 1.0027, 2.1089, 3.2152 s, tf = 4.2179 s
-    # (an independent LP); the bang-bang solve here must agree to the
-    # printed digits, and be symmetric about tf / 2.
+    # The unconstrained time-optimal move (no deflection limit) is
+    # bang-bang with switches at 1.0027, 2.1089, 3.2152 s and tf = 4.2179 s
+    # (figures of an independent HiGHS LP); the bang-bang solve here must
+    # agree to those digits, and be symmetric about tf / 2.
     t1, t2, t3, tf = analytic_bang_bang
     assert [t1, t2, t3, tf] == pytest.approx([1.0027, 2.1089, 3.2152, 4.2179],
                                              abs=6e-5)
@@ -162,8 +163,8 @@ def test_unconstrained_lp_is_bang_bang(unconstrained, analytic_bang_bang):
 
 
 def test_unconstrained_peak_deflection(unconstrained):
-    # REFERENCE.md 2.2: the unconstrained move deflects the spring by 0.548
-    # (3 digits: 0.1 %); own simulation, 32 points per interval
+    # the unconstrained move deflects the spring by 0.548 (an independent
+    # HiGHS LP; 3 digits: 0.1 %); own simulation, 32 points per interval
     prof = unconstrained.raw_profile
     A, B = two_mass()
     _, X, _ = fine_states(A, B, prof.values, prof.sample_time, np.zeros(4),

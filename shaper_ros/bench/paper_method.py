@@ -18,9 +18,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..design.designs import rigid_body_time
 from ..design.discrete import sensitivity_system, zoh
 from ..design.lp import INF, LPBuilder, solve_lp, SolverOptions
+from ..design.plant import rigid_body_time
 from ..design.spec import DesignSpec
 
 

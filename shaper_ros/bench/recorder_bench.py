@@ -2,11 +2,11 @@
 shaper-bench-recorder: throughput and CPU share of the shaper_recorder node.
 
 For each publishing rate, starts ``shaper_recorder`` as its own process
-(recording one topic into a temporary bag) and a publisher process that
-sends ``sensor_msgs/msg/JointState`` on that topic at the rate from a
-:class:`~shaper_ros.nodes.common.PeriodicThread` with the nodes' stream QoS
-(reliable, volatile, keep_last 1000), over loopback in a private domain.
-The recorder's CPU share over the publishing window comes from
+(recording one topic into a temporary bag) and a publisher process
+(:mod:`shaper_ros.bench.recorder_publisher`) that sends
+``sensor_msgs/msg/JointState`` on that topic at the rate with the nodes'
+stream QoS (reliable, volatile, keep_last 1000), over loopback in a private
+domain.  The recorder's CPU share over the publishing window comes from
 ``/proc/PID/stat`` (100 % = one core).  After publishing, the recorder is
 stopped with SIGINT (it finalizes the bag) and the bag is read back:
 messages recorded, dropped (published minus recorded), header stamps in
@@ -22,35 +22,25 @@ gives the writer's capacity in messages/s and its CPU per message.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
-import queue
 import random
 import signal
-import struct
-import subprocess
 import sys
 import tempfile
-import threading
 import time
-from typing import Callable, IO
 
 import numpy as np
 
-from ..cli.output import dump_json, fail, Progress, stop_process
+from .recorder_publisher import (ACK_TIMEOUT, arguments, Events, joint_state,
+                                 MATCH_TIMEOUT, SETTLE_SECONDS, stamp_ns,
+                                 stamp_struct, TOPIC, TYPE_NAME)
+from ..cli.output import dump_json, fail, Progress
+from ..processes import start_module, start_node, stop_process
 from ..recording import bag_files, BagWriter, mcap_is_complete, qos_to_dict, read_bag
 
-#: The benchmark topic (the recorder is given it relative: ``bench/joint_states``).
-TOPIC = '/bench/joint_states'
-TYPE_NAME = 'sensor_msgs/msg/JointState'
-#: Seconds between the publisher matching the recorder and publishing (the
-#: recorder's idle CPU is measured over them).
-SETTLE_SECONDS = 2.0
 #: Seconds between the end of publishing and the recorder's SIGINT.
 TAIL_SECONDS = 1.5
-MATCH_TIMEOUT = 60.0
-ACK_TIMEOUT = 10.0
 _NS = 1_000_000_000
 
 
@@ -76,168 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='print one JSON object instead of the table')
     p.add_argument('--quiet', action='store_true',
                    help='no progress lines on stderr')
-    # the publisher process: python -m shaper_ros.bench.recorder_bench
-    # --publisher --rates R --seconds S --joints J --burst B
-    p.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)
     return p
-
-
-# ---------------------------------------------------------------- messages
-
-
-def joint_state(joints: int):
-    """
-    Return a JointState with ``joints`` named joints, all values zero.
-
-    Parameters
-    ----------
-    joints : int
-        Number of joints (names, positions, velocities, efforts).
-
-    Returns
-    -------
-    sensor_msgs.msg.JointState
-        The message, stamp zero.
-
-    """
-    from sensor_msgs.msg import JointState
-
-    msg = JointState()
-    msg.name = [f'joint_{i}' for i in range(joints)]
-    msg.position = [0.1 * i for i in range(joints)]
-    msg.velocity = [0.0] * joints
-    msg.effort = [0.0] * joints
-    return msg
-
-
-def _stamp_struct(data: bytes) -> struct.Struct:
-    """Return the struct of ``header.stamp`` (sec, nanosec) of CDR data."""
-    if len(data) < 12:
-        raise ValueError(f'{len(data)} bytes: too short for a CDR JointState')
-    # encapsulation header: 0x00 0x01 = CDR little-endian, 0x00 0x00 = big
-    return struct.Struct('<iI' if data[1] & 1 else '>iI')
-
-
-def stamp_ns(data: bytes) -> int:
-    """
-    Return ``header.stamp`` of a serialized JointState in nanoseconds.
-
-    Parameters
-    ----------
-    data : bytes
-        CDR bytes with their 4-byte encapsulation header; the stamp follows
-        it (``int32 sec``, ``uint32 nanosec``).
-
-    Returns
-    -------
-    int
-        ``sec * 10^9 + nanosec``.
-
-    """
-    sec, nsec = _stamp_struct(data).unpack_from(data, 4)
-    return sec * _NS + nsec
-
-
-# --------------------------------------------------------------- publisher
-
-
-def _emit(event: str, **fields) -> None:
-    """Print one JSON event line on stdout for the parent process."""
-    print(json.dumps({'event': event, **fields}), flush=True)
-
-
-def publish(rate: float, seconds: float, joints: int, burst: int = 1,
-            emit: Callable[..., None] = _emit) -> dict:
-    """
-    Publish JointState on :data:`TOPIC` at a rate (the publisher process).
-
-    Waits until a subscription has matched, then :data:`SETTLE_SECONDS`,
-    publishes for ``seconds`` from a PeriodicThread with the nodes' STREAM
-    QoS (``burst`` messages per tick, each with its own stamp), and waits
-    until every message is acknowledged.  The events ``matched``, ``start``,
-    ``stopped`` and ``done`` (the result) are passed to ``emit`` as they
-    happen.
-
-    Parameters
-    ----------
-    rate : float
-        Messages per second.
-    seconds : float
-        Publishing time (s).
-    joints : int
-        Joints per message.
-    burst : int
-        Messages per tick of the thread (which ticks at ``rate / burst``).
-    emit : callable
-        Called as ``emit(event, **fields)``; by default prints a JSON line.
-
-    Returns
-    -------
-    dict
-        ``published``, ``seconds`` (the window, monotonic), ``cpu_seconds``
-        of this process over the window, ``all_acked``, first and last
-        stamps (ns).
-
-    Raises
-    ------
-    TimeoutError
-        If no subscription matched within :data:`MATCH_TIMEOUT` seconds.
-
-    """
-    import rclpy
-    from rclpy.duration import Duration
-    from sensor_msgs.msg import JointState
-
-    from ..nodes.common import PeriodicThread, STREAM
-
-    own = not rclpy.ok()
-    if own:
-        rclpy.init()
-    node = rclpy.create_node('bench_recorder_publisher')
-    try:
-        pub = node.create_publisher(JointState, TOPIC, STREAM)
-        deadline = time.monotonic() + MATCH_TIMEOUT
-        while pub.get_subscription_count() < 1:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'no subscription on {TOPIC} after '
-                                   f'{MATCH_TIMEOUT:g} s (is the recorder '
-                                   'running in this ROS_DOMAIN_ID?)')
-            time.sleep(0.01)
-        emit('matched', t=time.monotonic())
-        time.sleep(SETTLE_SECONDS)
-        msg = joint_state(joints)
-        stamp = msg.header.stamp
-        state = {'count': 0, 'first': 0, 'last': 0}
-
-        def tick() -> None:
-            for _ in range(burst):
-                ns = max(time.time_ns(), state['last'] + 1)
-                stamp.sec, stamp.nanosec = divmod(ns, _NS)
-                pub.publish(msg)
-                state['last'] = ns
-                if not state['count']:
-                    state['first'] = ns
-                state['count'] += 1
-
-        thread = PeriodicThread(rate / burst, tick, 'bench_publisher')
-        cpu0, t0 = time.process_time(), time.monotonic()
-        emit('start', t=t0)
-        thread.start()
-        time.sleep(max(0.0, t0 + seconds - time.monotonic()))
-        thread.stop()
-        cpu1, t1 = time.process_time(), time.monotonic()
-        emit('stopped', t=t1)
-        acked = bool(pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT)))
-        result = {'published': state['count'], 'seconds': t1 - t0,
-                  'cpu_seconds': cpu1 - cpu0, 'all_acked': acked,
-                  'first_stamp_ns': state['first'],
-                  'last_stamp_ns': state['last']}
-        emit('done', **result)
-        return result
-    finally:
-        node.destroy_node()
-        if own:
-            rclpy.try_shutdown()
 
 
 # ------------------------------------------------------------------ parent
@@ -273,17 +102,6 @@ def cpu_ticks(pid: int) -> int:
     return int(fields[11]) + int(fields[12])
 
 
-def _stop(proc: subprocess.Popen | None, sig: int = signal.SIGINT,
-          timeout: float = 30.0, grace: float = 0.0) -> int | None:
-    """Signal a child (after ``grace`` s), kill it after ``timeout``; return its code."""
-    if proc is not None and grace > 0:
-        try:
-            proc.wait(timeout=grace)
-        except subprocess.TimeoutExpired:
-            pass
-    return stop_process(proc, sig, timeout)
-
-
 def _tail(path: Path, lines: int = 15) -> str:
     """Return the last lines of a log file (or a note that there is none)."""
     try:
@@ -291,43 +109,6 @@ def _tail(path: Path, lines: int = 15) -> str:
     except OSError:
         return f'  ({path.name}: no log)'
     return '\n'.join(f'  {line}' for line in text) or f'  ({path.name}: empty)'
-
-
-class _Events:
-    """The publisher's JSON event lines, read by a thread of their own."""
-
-    def __init__(self, stream: IO[str]) -> None:
-        self._queue: queue.Queue = queue.Queue()
-        self._thread = threading.Thread(target=self._read, args=(stream,),
-                                        name='bench_events', daemon=True)
-        self._thread.start()
-
-    def _read(self, stream: IO[str]) -> None:
-        for line in stream:
-            line = line.strip()
-            if not line.startswith('{'):
-                continue        # anything else a library prints
-            try:
-                event = json.loads(line)
-            except ValueError:
-                continue
-            if isinstance(event, dict) and 'event' in event:
-                self._queue.put(event)
-        self._queue.put(None)
-
-    def wait(self, name: str, timeout: float) -> dict:
-        """Return the next event, which must be ``name``."""
-        try:
-            event = self._queue.get(timeout=timeout)
-        except queue.Empty:
-            raise TimeoutError(f'publisher: no {name!r} event after '
-                               f'{timeout:g} s') from None
-        if event is None:
-            raise RuntimeError(f'publisher exited before its {name!r} event')
-        if event['event'] != name:
-            raise RuntimeError(f'publisher: expected the {name!r} event, got '
-                               f'{event!r}')
-        return event
 
 
 def read_recording(path: Path) -> dict:
@@ -403,15 +184,15 @@ def baseline(messages: int, joints: int, directory: Path) -> dict:
     """
     from rclpy.serialization import serialize_message
 
-    from ..nodes.common import STREAM
+    from .. import interface
 
     template = serialize_message(joint_state(joints))
-    pack = _stamp_struct(template).pack_into
+    pack = stamp_struct(template).pack_into
     buf = bytearray(template)
     writer = BagWriter(directory, compression='zstd', max_chunk_seconds=1.0,
                        custom_data={'recorder': 'shaper-bench-recorder baseline'})
     try:
-        writer.add_topic(TOPIC, TYPE_NAME, [qos_to_dict(STREAM)])
+        writer.add_topic(TOPIC, TYPE_NAME, [qos_to_dict(interface.STREAM)])
         write = writer.write
         start_ns = time.time_ns()
         cpu0, t0 = time.thread_time(), time.perf_counter()
@@ -470,23 +251,15 @@ def run_rate(rate: float, args: argparse.Namespace, say: Progress) -> dict:
         rec_log, pub_log = tmp / 'recorder.log', tmp / 'publisher.log'
         recorder = publisher = None
         try:
-            with open(rec_log, 'w') as log:
-                recorder = subprocess.Popen(
-                    [sys.executable, '-m', 'shaper_ros.nodes.recorder',
-                     '--ros-args', '-p', f"topics:=['{TOPIC[1:]}']",
-                     '-p', f'output:={bag}', '-p', 'max_chunk_seconds:=1.0',
-                     '-p', 'drain_rate:=200.0'],
-                    stdout=log, stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL)
-            with open(pub_log, 'w') as log:
-                publisher = subprocess.Popen(
-                    [sys.executable, '-m', 'shaper_ros.bench.recorder_bench',
-                     '--publisher', '--rates', repr(rate), '--seconds',
-                     repr(args.seconds), '--joints', str(args.joints),
-                     '--burst', str(args.burst)],
-                    stdout=subprocess.PIPE, stderr=log, text=True,
-                    stdin=subprocess.DEVNULL)
-            events = _Events(publisher.stdout)
+            recorder = start_node(
+                'shaper_ros.nodes.recorder', rec_log,
+                '-p', f"topics:=['{TOPIC[1:]}']", '-p', f'output:={bag}',
+                '-p', 'max_chunk_seconds:=1.0', '-p', 'drain_rate:=200.0')
+            publisher = start_module(
+                'shaper_ros.bench.recorder_publisher',
+                arguments(rate, args.seconds, args.joints, args.burst),
+                pub_log, capture_stdout=True)
+            events = Events(publisher.stdout)
             say(f'{rate:g} Hz: waiting for the publisher to match the recorder')
             events.wait('matched', MATCH_TIMEOUT + 30.0)
             idle0, i0 = cpu_ticks(recorder.pid), time.monotonic()
@@ -504,11 +277,12 @@ def run_rate(rate: float, args: argparse.Namespace, say: Progress) -> dict:
                                    f'(code {recorder.returncode})')
             say(f'{rate:g} Hz: published {done["published"]}; stopping the '
                 'recorder (SIGINT)')
-            rec_code = _stop(recorder, signal.SIGINT, 30.0)
-            pub_code = _stop(publisher, signal.SIGINT, 10.0, grace=15.0)
+            rec_code = stop_process(recorder, signal.SIGINT, 30.0)
+            pub_code = stop_process(publisher, signal.SIGINT, 10.0,
+                                    grace=15.0)
         except BaseException as err:
-            _stop(publisher, signal.SIGKILL, 5.0)
-            _stop(recorder, signal.SIGKILL, 5.0)
+            stop_process(publisher, signal.SIGKILL, 5.0)
+            stop_process(recorder, signal.SIGKILL, 5.0)
             if isinstance(err, (RuntimeError, TimeoutError)):
                 raise type(err)(
                     f'{rate:g} Hz: {err}\nrecorder log:\n{_tail(rec_log)}\n'
@@ -654,14 +428,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--burst: expected 1 or more, got {args.burst}')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(150, 200)))
-    if args.publisher:
-        if len(args.rates) != 1:
-            parser.error('--publisher: expected one rate')
-        try:
-            publish(args.rates[0], args.seconds, args.joints, args.burst)
-        except (TimeoutError, KeyboardInterrupt) as err:
-            return fail(f'publisher: {err or "interrupted"}', 1)
-        return 0
     if not Path('/proc/self/stat').is_file():
         return fail('needs /proc (Linux) to measure the recorder CPU', 1)
     say = Progress(quiet=args.quiet)

@@ -6,7 +6,8 @@ the ``force`` messages in this process over DDS (loopback, a private
 domain), and prints the period error (period minus the nominal one) at the
 median, 99th percentile and maximum, from receive stamps and from send
 stamps: first with the node idle (the baseline), then while it redesigns
-the paper's minimax profile again and again in its worker process.
+the paper's minimax profile again and again in its worker process (at the
+robust design's final time, designed here first).
 """
 
 import argparse
@@ -20,7 +21,10 @@ import time
 
 import numpy as np
 
-from ..cli.output import dump_json, Progress, start_node, stop_process
+from .. import paper
+from ..cli.output import dump_json, Progress
+from ..design import design_profile
+from ..processes import start_node, stop_process
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,14 +55,21 @@ def _stats(stamps_ns: np.ndarray, rate: float) -> dict:
             'error_max_ms': float(err.max())}
 
 
-def run_rate(rate: float, args, say) -> list[dict]:
-    """Measure one rate: idle, then during redesigns."""
-    from rclpy.executors import SingleThreadedExecutor
+def robust_final_time() -> float:
+    """Return N Ts of the paper's robust design (N = 500), designed now."""
+    result = design_profile(paper.benchmark_spec('robust'))
+    if not result.ok:
+        raise RuntimeError(f'the robust design failed: {result.message}')
+    return result.final_time
+
+
+def run_rate(rate: float, args, say, final_time: float) -> list[dict]:
+    """Measure one rate: idle, then during minimax redesigns at final_time."""
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.parameter_client import AsyncParameterClient
     from std_msgs.msg import Float64
-    from std_srvs.srv import Trigger
+
+    from ..client import call, set_parameters, spinning
+    from ..interface import absolute, FORCE, REDESIGN, SHAPER
 
     log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)
     log.close()
@@ -72,75 +83,70 @@ def run_rate(rate: float, args, say) -> list[dict]:
         with lock:
             received.append((info['received_timestamp'],
                              info['source_timestamp']))
-    node.create_subscription(Float64, '/force', on_force, 1000)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    node.create_subscription(Float64, absolute(FORCE), on_force, 1000)
 
-    def call(name: str, timeout: float = 300.0):
-        client = node.create_client(Trigger, name)
-        client.wait_for_service(timeout_sec=60.0)
-        future = client.call_async(Trigger.Request())
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        node.destroy_client(client)
-        return future.result()
+    def count() -> int:
+        with lock:
+            return len(received)
+
+    def redesign():
+        return call(node, absolute(REDESIGN))
 
     rows = []
     try:
-        say(f'{rate:g} Hz: waiting for the shaper node')
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            with lock:
-                if len(received) > 20:
-                    break
-            time.sleep(0.1)
-        time.sleep(1.0)
-        for case in ('idle', 'minimax redesigns'):
-            if case != 'idle':
-                params = AsyncParameterClient(node, 'shaper')
-                params.wait_for_services(timeout_sec=30.0)
-                tf = 6.605748522652961
-                f = params.set_parameters([
-                    Parameter('design.method', value='minimax'),
-                    Parameter('design.final_time', value=tf),
-                    Parameter('design.intervals', value=args.intervals)])
-                while not f.done():
-                    time.sleep(0.01)
-            with lock:
-                received.clear()
-            t_end = time.monotonic() + args.seconds
-            designs = []
-            say(f'{rate:g} Hz: recording {args.seconds:g} s, {case}')
-            while time.monotonic() < t_end:
-                if case == 'idle':
-                    time.sleep(0.05)
-                    continue
-                t0 = time.monotonic()
-                resp = call('/shaper/redesign')
-                designs.append((time.monotonic() - t0, resp.success))
-            with lock:
-                data = np.array(received, dtype=np.int64)
-            row = {'rate_hz': rate, 'case': case}
-            recv = _stats(data[:, 0], rate)
-            sent = _stats(data[:, 1], rate)
-            row.update(recv)
-            row['send_error_p99_ms'] = sent['error_p99_ms']
-            row['send_error_max_ms'] = sent['error_max_ms']
-            if designs:
-                row['redesigns'] = len(designs)
-                row['redesign_seconds'] = float(np.mean([d for d, _ in
-                                                         designs]))
-                row['redesigns_ok'] = all(ok for _, ok in designs)
-            rows.append(row)
+        with spinning(node):
+            say(f'{rate:g} Hz: waiting for the shaper node')
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and count() <= 20:
+                time.sleep(0.1)
+            time.sleep(1.0)
+            for case in ('idle', 'minimax redesigns'):
+                if case != 'idle':
+                    set_parameters(node, SHAPER, {
+                        'design.method': 'minimax',
+                        'design.final_time': final_time,
+                        'design.intervals': args.intervals})
+                rows.append(_measure(rate, case, args.seconds, say, lock,
+                                     received, redesign))
     finally:
-        executor.shutdown()
-        node.destroy_node()
         stop_process(proc)
         os.unlink(log.name)
     return rows
+
+
+def _measure(rate: float, case: str, seconds: float, say, lock,
+             received: list, redesign) -> dict:
+    """
+    Record ``seconds`` of force messages and return their period errors.
+
+    ``received`` is filled by the subscription under ``lock``; unless the
+    case is ``idle``, ``redesign()`` is called back to back meanwhile.
+    """
+    with lock:
+        received.clear()
+    t_end = time.monotonic() + seconds
+    designs = []
+    say(f'{rate:g} Hz: recording {seconds:g} s, {case}')
+    while time.monotonic() < t_end:
+        if case == 'idle':
+            time.sleep(0.05)
+            continue
+        t0 = time.monotonic()
+        resp = redesign()
+        designs.append((time.monotonic() - t0, resp.success))
+    with lock:
+        data = np.array(received, dtype=np.int64)
+    row = {'rate_hz': rate, 'case': case}
+    recv = _stats(data[:, 0], rate)
+    sent = _stats(data[:, 1], rate)
+    row.update(recv)
+    row['send_error_p99_ms'] = sent['error_p99_ms']
+    row['send_error_max_ms'] = sent['error_max_ms']
+    if designs:
+        row['redesigns'] = len(designs)
+        row['redesign_seconds'] = float(np.mean([d for d, _ in designs]))
+        row['redesigns_ok'] = all(ok for _, ok in designs)
+    return row
 
 
 def main(argv=None) -> int:
@@ -149,12 +155,14 @@ def main(argv=None) -> int:
     say = Progress(quiet=args.quiet)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(150, 200)))
+    say('designing the robust profile: its final time is the minimax one')
+    final_time = robust_final_time()
     import rclpy
     rclpy.init()
     rows = []
     try:
         for rate in args.rates:
-            rows += run_rate(rate, args, say)
+            rows += run_rate(rate, args, say, final_time)
     finally:
         rclpy.try_shutdown()
     if args.json:

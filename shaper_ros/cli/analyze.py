@@ -11,7 +11,8 @@ import argparse
 import sys
 
 from .output import dump_json, fail
-from ..analysis import analyze, plot, table
+from ..analysis import analyze, table
+from ..plots import plot_analysis
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,7 +35,7 @@ def main(argv=None) -> int:
         result = analyze(args.bag)
     except (OSError, ValueError) as exc:
         return fail(f'{args.bag}: {exc}')
-    files = plot(result, args.plot) if args.plot else []
+    files = plot_analysis(result, args.plot) if args.plot else []
     if args.json:
         dump_json({**result.to_dict(), 'plots': files})
     else:

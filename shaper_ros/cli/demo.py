@@ -18,8 +18,13 @@ import sys
 import threading
 import time
 
-from .output import dump_json, fail, Progress, start_node, stop_process
-from .. import paper
+from .output import dump_json, fail, Progress
+from .. import interface, paper
+from ..client import call, set_parameters, spinning, wait_for
+from ..interface import (absolute, decode_json, decode_report, DESIGN_REPORT,
+                         EVENTS_TOPIC, parse_started, PLANT_SIMULATOR,
+                         REDESIGN, RESET, SHAPER, START)
+from ..processes import start_node, stop_process
 
 DESIGNS = (
     ('nonrobust', {'design.method': 'time_optimal'}),
@@ -50,94 +55,78 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-class _Control:
-    """The demo's own node: service calls, parameters, events."""
+class _Watch:
+    """The shaper's events and design reports, as they arrive."""
 
-    def __init__(self) -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+    def __init__(self, node) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
         from std_msgs.msg import String
-        self.node = rclpy.create_node(f'shaper_demo_{os.getpid()}')
         self.events: list[dict] = []
         self.reports: list[dict] = []
         self._lock = threading.Lock()
-        from diagnostic_msgs.msg import DiagnosticStatus
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(String, '/shaper/events',
-                                      self._on_event, 50)
-        self.node.create_subscription(DiagnosticStatus,
-                                      '/shaper/design_report',
-                                      self._on_report, latched)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin,
-                                       daemon=True)
-        self.thread.start()
-        self._clients: dict = {}
+        node.create_subscription(String, absolute(EVENTS_TOPIC),
+                                 self._on_event, interface.EVENTS)
+        node.create_subscription(DiagnosticStatus, absolute(DESIGN_REPORT),
+                                 self._on_report, interface.LATCHED)
 
     def _on_event(self, msg) -> None:
         with self._lock:
-            self.events.append(json.loads(msg.data))
+            self.events.append(decode_json(msg))
 
     def _on_report(self, msg) -> None:
-        values = {kv.key: kv.value for kv in msg.values}
         with self._lock:
-            self.reports.append(json.loads(values['report_json']))
+            self.reports.append(decode_report(msg))
 
-    def call(self, name: str, timeout: float = 300.0):
-        from std_srvs.srv import Trigger
-        client = self._clients.get(name)
-        if client is None:
-            client = self._clients[name] = self.node.create_client(
-                Trigger, name)
-        if not client.wait_for_service(timeout_sec=60.0):
-            raise RuntimeError(f'service {name} did not appear')
-        future = client.call_async(Trigger.Request())
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'service {name}: no response')
-            time.sleep(0.01)
-        return future.result()
+    def last_report(self) -> dict:
+        """Return the last design report received ({} if none)."""
+        with self._lock:
+            return self.reports[-1] if self.reports else {}
 
-    def set_params(self, node: str, values: dict) -> None:
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        client = AsyncParameterClient(self.node, node)
-        if not client.wait_for_services(timeout_sec=60.0):
-            raise RuntimeError(f'parameters of {node} did not appear')
-        future = client.set_parameters([Parameter(k, value=v)
-                                        for k, v in values.items()])
-        while not future.done():
-            time.sleep(0.01)
-        for name, result in zip(values, future.result().results):
-            if not result.successful:
-                raise RuntimeError(f'{node} {name}: {result.reason}')
+    def event(self, kind: str, maneuver: int) -> dict | None:
+        """Return the event ``kind`` of a maneuver, if it arrived."""
+        with self._lock:
+            return next((e for e in self.events if e['event'] == kind
+                         and e['maneuver'] == maneuver), None)
 
-    def wait_report(self, timeout: float) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self._lock:
-                if self.reports:
-                    return self.reports[-1]
-            time.sleep(0.05)
-        raise RuntimeError('the shaper published no design')
 
-    def wait_event(self, kind: str, maneuver: int, timeout: float) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self._lock:
-                for e in self.events:
-                    if e['event'] == kind and e['maneuver'] == maneuver:
-                        return e
-            time.sleep(0.02)
-        raise RuntimeError(f'maneuver {maneuver}: no {kind} event')
+def _set(node, target: str, values: dict) -> None:
+    """Set parameters of ``target``; raise RuntimeError if one is refused."""
+    for name, result in zip(values, set_parameters(node, target, values)):
+        if not result.successful:
+            raise RuntimeError(f'{target} {name}: {result.reason}')
 
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
+
+def _fly(node, watch: _Watch, settle: float, say) -> None:
+    """Redesign and fly each design on each stiffness."""
+    count = 0
+    robust_tf = None
+    total = len(DESIGNS) * len(STIFFNESS)
+    for name, params in DESIGNS:
+        params = dict(params)
+        if name == 'minimax':
+            params['design.final_time'] = robust_tf
+        _set(node, SHAPER, params)
+        t0 = time.monotonic()
+        resp = call(node, absolute(REDESIGN))
+        if not resp.success:
+            raise RuntimeError(f'{name} redesign failed: {resp.message}')
+        say(f'{name}: {resp.message.split(":")[0]} designed in '
+            f'{time.monotonic() - t0:.1f} s')
+        if name == 'robust':
+            robust_tf = float(watch.last_report().get('final_time'))
+        for k in STIFFNESS:
+            count += 1
+            _set(node, PLANT_SIMULATOR, {'plant.springs': [k]})
+            call(node, absolute(RESET, PLANT_SIMULATOR))
+            resp = call(node, absolute(START))
+            if not resp.success:
+                raise RuntimeError(f'start: {resp.message}')
+            maneuver, tf = parse_started(resp.message)
+            say(f'maneuver {count} of {total}: {name} on k1 = {k:g} '
+                f'({tf:.3f} s)')
+            wait_for(lambda: watch.event('complete', maneuver), tf + 30.0,
+                     what=f'the complete event of maneuver {maneuver}')
+            time.sleep(settle)
 
 
 def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
@@ -152,7 +141,6 @@ def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
         bag.rmdir()
     procs = {}
     rclpy.init()
-    control = None
     try:
         say(f'starting plant_simulator, shaper_node and shaper_recorder on '
             f'ROS domain {os.environ["ROS_DOMAIN_ID"]} (loopback)')
@@ -165,45 +153,16 @@ def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
         procs['recorder'] = start_node(
             'shaper_ros.nodes.recorder', logs / 'recorder.log',
             '-p', f'output:={bag}', '-p', 'max_chunk_seconds:=0.5')
-        control = _Control()
-        control.wait_report(120.0)              # the start-up design
-        time.sleep(1.0)                         # the recorder subscribed
-        count = 0
-        robust_tf = None
-        total = len(DESIGNS) * len(STIFFNESS)
-        for name, params in DESIGNS:
-            params = dict(params)
-            if name == 'minimax':
-                params['design.final_time'] = robust_tf
-            control.set_params('shaper', params)
-            t0 = time.monotonic()
-            resp = control.call('/shaper/redesign')
-            if not resp.success:
-                raise RuntimeError(f'{name} redesign failed: {resp.message}')
-            say(f'{name}: {resp.message.split(":")[0]} designed in '
-                f'{time.monotonic() - t0:.1f} s')
-            with control._lock:
-                report = control.reports[-1] if control.reports else {}
-            if name == 'robust':
-                robust_tf = float(report.get('final_time'))
-            for k in STIFFNESS:
-                count += 1
-                control.set_params('plant_simulator', {'plant.springs': [k]})
-                control.call('/plant_simulator/reset')
-                resp = control.call('/shaper/start')
-                if not resp.success:
-                    raise RuntimeError(f'start: {resp.message}')
-                maneuver = int(resp.message.split()[1])
-                tf = float(resp.message.rsplit(':', 1)[1].split()[0])
-                say(f'maneuver {count} of {total}: {name} on k1 = {k:g} '
-                    f'({tf:.3f} s)')
-                control.wait_event('complete', maneuver, tf + 30.0)
-                time.sleep(settle)
+        node = rclpy.create_node(f'shaper_demo_{os.getpid()}')
+        watch = _Watch(node)
+        with spinning(node):
+            wait_for(watch.last_report, 120.0,
+                     what='the start-up design')
+            time.sleep(1.0)                     # the recorder subscribed
+            _fly(node, watch, settle, say)
         say('stopping the recorder (bag finalized on SIGINT)')
         stop_process(procs.pop('recorder'))
     finally:
-        if control is not None:
-            control.close()
         for proc in procs.values():
             stop_process(proc)
         rclpy.try_shutdown()
@@ -221,12 +180,13 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     try:
         bag = run_pipeline(out, args.rate, args.settle, say)
-    except RuntimeError as exc:
+    except (RuntimeError, TimeoutError) as exc:
         return fail(f'{exc} (logs in {out / "logs"})', 1)
-    from ..analysis import analyze, plot, table
+    from ..analysis import analyze, table
+    from ..plots import plot_analysis
     say(f'analyzing {bag}')
     result = analyze(bag)
-    files = plot(result, out / 'plots')
+    files = plot_analysis(result, out / 'plots')
     summary = {**result.to_dict(), 'plots': files,
                'seconds': time.monotonic() - t0}
     (out / 'analysis.json').write_text(json.dumps(

@@ -66,7 +66,7 @@ def main(argv=None) -> int:
         return fail(f'{args.bag}: no messages to play')
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from ..nodes.recorder import message_class
+    from ..interface import message_class
     rclpy.init()
     node = rclpy.create_node(f'shaper_replay_{os.getpid()}')
     pubs = {}

@@ -15,9 +15,10 @@ import sys
 
 import numpy as np
 
-from .output import clean_json, dump_json, fail, Progress
+from .output import dump_json, fail, Progress
 from .. import paper
 from ..design import design_profile, sweep
+from ..design.plain_data import plain
 
 SWEEP_POINTS = 121
 LABELS = {'nonrobust': 'Nonrobust', 'robust': 'Robust',
@@ -111,7 +112,33 @@ def table1(results: dict, sweeps: dict) -> tuple[list[dict], list[str]]:
             rows.append(row)
             if abs(row['relative_difference']) > 0.01:
                 notes.append(_explain(name, key, row, results))
+    if any(n.startswith('Minimax') and 'max_deflection' in n
+           for n in notes):
+        notes.append(MINIMAX_GAP)
     return rows, notes
+
+
+# What is known about the minimax deflection gaps to Table 1 (about +2.4 %
+# for minimax 1, +6.3 % for minimax 2).  Each claim is checked by the tests
+# (test_minimax.py, test_paper_section6.py) against the paper's condensed
+# LP written independently there (test/builders.py).
+MINIMAX_GAP = (
+    'Minimax deflections: the figures above are confirmed by an independent '
+    "LP, the paper's condensed form (Eqs. 28-52: dense Toeplitz output rows, "
+    'the 4-sided polygon of Eq. 43 on mass-normalized modes, kp = 0.7) '
+    'written separately in the tests and solved by HiGHS, which gives the '
+    "same F as this project's LP to 1e-6 at N = 100, 200 and 500. Ruled "
+    'out: N (F changes by less than 0.5 % from N = 100 to 500); kp (no '
+    "effect, the flexible mode's polygon binds); peaks between samples (the "
+    'worst case sits at a sampled k, 0.7 or 1.3, and exceeds the sampled F '
+    'by less than 0.1 %); the polygon (Eq. 43 and Fig. 2 give the square '
+    'inscribed in the eps circle with its corners on the axes, which '
+    "reproduces the paper's sqrt(E); a circumscribed square, or eps scaled "
+    "by sqrt 2 for unnormalized modes, misses the paper's sqrt(E) by 6 % or "
+    'more); the time convention (6.5924 s taken as N Ts makes F larger). F '
+    "falls about 7 % per 1 % of tf: the paper's figures would need a tf "
+    '0.3 % (minimax 1) or 0.7 % (minimax 2) longer than the robust one, not '
+    'one consistent offset. The gap is not explained.')
 
 
 def _explain(name: str, key: str, row: dict, results: dict) -> str:
@@ -121,19 +148,18 @@ def _explain(name: str, key: str, row: dict, results: dict) -> str:
         r64 = results.get(f'{name}_64gon')
         extra = ''
         if r64 is not None and r64.ok:
-            extra = (f': with a 64-sided polygon the same design gives '
-                     f'{r64.worst_case_output:.4f} (paper '
-                     f"{row['paper']:.4f})")
-        return head + ('not explained. The worst case sits at a sampled k '
-                       '(0.7 or 1.3), so it is not a between-samples effect, '
-                       'and kp has no effect here; the energy polygon '
-                       'decides F' + extra + ", so the paper's polygon "
-                       'construction, its N or its solver tolerances are the '
-                       'likely source.')
+            extra = (f'; with a 64-sided polygon the same design gives '
+                     f'{r64.worst_case_output:.4f}')
+        return (head + f"{row['project']:.4f} against the paper's "
+                f"{row['paper']:.4f}; an independent LP agrees with this "
+                'figure, so the gap is not a solver or formulation artefact'
+                + extra + ' (see "Minimax deflections" below).')
     if key == 'sqrt_energy' and name == 'minimax2':
-        return head + ('minimax 2 uses eps = 0.005, not the printed 0.0005 '
-                       '(infeasible); the remaining gap is within the '
-                       'polygon approximation.')
+        return head + (f'minimax 2 uses eps = '
+                       f"{paper.MINIMAX2['energy_tolerance']}, not the "
+                       f'printed {paper.MINIMAX2_PRINTED_EPS} (infeasible); '
+                       'the remaining gap is within the polygon '
+                       'approximation.')
     return head + 'not explained.'
 
 
@@ -238,8 +264,9 @@ def main(argv=None) -> int:
                  "paper's residual energy, so the printed value is taken "
                  'as a misprint.')
     notes.append('Final times: the move lasts N Ts; the paper reports '
-                 '(N - 1) Ts (REFERENCE.md 2.1), which is the convention '
-                 'compared in the table.')
+                 '(N - 1) Ts (its 5.9287 s and 6.5924 s are (N - 1) Ts of '
+                 'the N = 500 designs), which is the convention compared in '
+                 'the table.')
     figures = [] if args.no_plots else make_figures(results, sweeps,
                                                     raw_sweep, out)
     text = _format_table(rows)
@@ -256,7 +283,7 @@ def main(argv=None) -> int:
         'final_time_paper_convention', 'max_output', 'residual_energy',
         'solve_seconds') if key in v} for k, v in summary['designs'].items()}
     (out / 'reproduction.json').write_text(json.dumps(
-        clean_json(summary), indent=1))
+        plain(summary), indent=1))
     if args.json:
         dump_json(summary)
     else:

@@ -11,14 +11,17 @@ The workflow is validate, build, solve, wrap::
 Nothing under this package imports ROS.
 """
 
-from .designs import design_profile, DesignResult, parameter_samples, SearchPoint
+from .designer import design_profile
 from .errors import SpecError
 from .evaluate import evaluate, Evaluation, simulate, Sweep, sweep, Trajectory
 from .force_profile import Profile
 from .formulation import DesignLP, minimax_lp, reach_lp
 from .lp import LinearProgram, LPSolution, solve_lp, SolverOptions
-from .plant import Modes, Parameter, Plant
+from .minimax import parameter_samples
+from .plain_data import plain
+from .plant import Modes, Parameter, Plant, rigid_body_time
 from .postprocess import dechatter, Dechattered, holding_gain
+from .result import DesignResult, SearchPoint
 from .spec import (DesignOptions, DesignSpec, load_spec, Move, OutputLimit,
                    spec_from_dict, Uncertainty)
 
@@ -29,5 +32,5 @@ __all__ = [
     'LPSolution', 'SolverOptions', 'solve_lp', 'Modes', 'Parameter', 'Plant',
     'Dechattered', 'dechatter', 'holding_gain', 'Profile', 'DesignOptions',
     'DesignSpec', 'Move', 'OutputLimit', 'Uncertainty', 'load_spec',
-    'spec_from_dict',
+    'spec_from_dict', 'plain', 'rigid_body_time',
 ]

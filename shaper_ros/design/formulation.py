@@ -265,7 +265,6 @@ def _output_terms(block: Block, limit: OutputLimit, N: int, dt: float,
         for j in range(oversample - 1):
             cz = c @ Phi[j]          # on z_k (k = 0 is zero: skip)
             cw = c @ Gam[j]          # on w_k
-            rows = k * oversample + j
             nz = np.nonzero(np.abs(cz) > _CLEAN * max(1.0, np.abs(cz).max())
                             )[0]
             kk = k[1:]
@@ -274,7 +273,7 @@ def _output_terms(block: Block, limit: OutputLimit, N: int, dt: float,
             J.append((s0 + (kk[:, None] - 1) * r + nz[None, :]).ravel())
             V.append(np.tile(cz[nz], N - 1))
             if cw != 0.0:
-                rows_i.append(rows)
+                rows_i.append(k * oversample + j)
                 J.append(w.start + k)
                 V.append(np.full(N, cw))
     return (N * oversample, np.concatenate(rows_i), np.concatenate(J),
@@ -363,27 +362,32 @@ def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
 
 def _add_limits(b: LPBuilder, spec: DesignSpec, block: Block,
                 limits: Sequence[OutputLimit], N: int, dt: float, w: slice,
-                name: str, relax: int | None = None) -> None:
+                name: str, column: int | None = None,
+                objective: bool = False) -> None:
     """
     Add ``lower <= L x <= upper`` rows for each limit.
 
-    With ``relax`` (a column index) the limits widen by ``relax * bound``,
-    as two one-sided rows each.
+    With ``column`` (a column index c) the limits widen by ``c * bound``,
+    as two one-sided rows each: the relaxation's widening s of the hard
+    limits, or with ``objective`` the minimax band ``|L x| <= F bound``
+    (Eq. 29) in place of the limits.
     """
     x0 = spec.move.state('start')
+    kind = 'objective' if objective else 'output'
     for limit in limits:
         count, i, j, v = _output_terms(block, limit, N, dt,
                                        spec.design.oversample, w)
         offset = float(limit.row @ x0)
-        lo, up = limit.lower - offset, limit.upper - offset
-        if relax is None:
-            b.add_rows(f'output[{name}:{limit.name}]', count, i, j, v, lo, up)
+        lo, up = (-offset, -offset) if objective else \
+            (limit.lower - offset, limit.upper - offset)
+        label = f'{kind}[{name}:{limit.name}'
+        if column is None:
+            b.add_rows(label + ']', count, i, j, v, lo, up)
             continue
         for sign, rlo, rup, tag in ((-1.0, -INF, up, 'upper'),
                                     (1.0, lo, INF, 'lower')):
-            b.add_rows(f'output[{name}:{limit.name}:{tag}]', count,
-                       np.r_[i, np.arange(count)],
-                       np.r_[j, np.full(count, relax)],
+            b.add_rows(f'{label}:{tag}]', count, np.r_[i, np.arange(count)],
+                       np.r_[j, np.full(count, column)],
                        np.r_[v, np.full(count, sign * limit.bound)], rlo, rup)
 
 
@@ -425,7 +429,6 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         ``scalar`` is the column of F (of s with ``relax``).
 
     """
-    opts = spec.design
     dt = final_time / intervals
     b = LPBuilder()
     w = b.add_columns('u', intervals, -1.0, 1.0)
@@ -434,7 +437,6 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         else None
     objective = [c for c in spec.constraints if c.objective]
     hard = [c for c in spec.constraints if not c.objective]
-    x0 = spec.move.state('start')
     blocks = []
     for s, values in enumerate(samples):
         model = block_model(spec, values, final_time)
@@ -442,18 +444,8 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         blocks.append(block)
         _add_limits(b, spec, block, hard, intervals, dt, w, f'sample{s}',
                     slack)
-        for limit in objective:
-            count, i, j, v = _output_terms(block, limit, intervals, dt,
-                                           opts.oversample, w)
-            offset = float(limit.row @ x0)
-            scale = limit.bound
-            # L x - F bound <= 0  and  L x + F bound >= 0
-            for sign, lo, up, tag in ((-1.0, -INF, -offset, 'upper'),
-                                      (1.0, -offset, INF, 'lower')):
-                b.add_rows(f'objective[sample{s}:{limit.name}:{tag}]', count,
-                           np.r_[i, np.arange(count)],
-                           np.r_[j, np.full(count, F)],
-                           np.r_[v, np.full(count, sign * scale)], lo, up)
+        _add_limits(b, spec, block, objective, intervals, dt, w,
+                    f'sample{s}', F, objective=True)
         _add_energy_polygon(b, spec, block, intervals, f'sample{s}', slack)
     return DesignLP(lp=b.build(), blocks=tuple(blocks), inputs=w,
                     scalar=F if slack is None else slack,

@@ -15,12 +15,18 @@ The state is ``x = [positions (n), velocities (n)]`` (m, m/s).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
+import math
+from typing import Iterable, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 
 from .errors import SpecError
+from .validators import (force_vector, link_pattern, number,
+                         positive_vector, square)
+
+if TYPE_CHECKING:       # spec.py imports this module
+    from .spec import DesignSpec
 
 # Relative size below which an eigenvalue of K counts as a rigid-body mode.
 _RIGID_TOL = 1e-9
@@ -143,7 +149,7 @@ class Plant:
         Plant
 
         """
-        masses = _positive_vector('plant.masses', masses)
+        masses = positive_vector('plant.masses', masses)
         n = masses.size
         params = []
         for kind, items, value_key in (('spring', springs, 'stiffness'),
@@ -158,15 +164,15 @@ class Plant:
                     if unknown:
                         raise SpecError(f'{key}', f'keys among {value_key}, '
                                         'between, name', sorted(unknown))
-                    value = _number(f'{key}.{value_key}', item.get(value_key),
-                                    minimum=0.0)
+                    value = number(f'{key}.{value_key}', item.get(value_key),
+                                   minimum=0.0)
                     between = item.get('between', [idx + 1, idx + 2])
                     name = str(item.get('name', f'{prefix}{idx + 1}'))
                 else:
-                    value = _number(key, item, minimum=0.0)
+                    value = number(key, item, minimum=0.0)
                     between = [idx + 1, idx + 2]
                     name = f'{prefix}{idx + 1}'
-                pattern = _link_pattern(f'{key}.between', between, n)
+                pattern = link_pattern(f'{key}.between', between, n)
                 zero = np.zeros((n, n))
                 params.append(Parameter(
                     name=name, nominal=value,
@@ -179,7 +185,7 @@ class Plant:
             raise SpecError('plant', 'unique spring and damper names',
                             dup)
         return cls(mass=_frozen(np.diag(masses)),
-                   forcing=_frozen(_force_vector('plant.force_on', force_on, n)),
+                   forcing=_frozen(force_vector('plant.force_on', force_on, n)),
                    parameters=tuple(params),
                    stiffness_fixed=_frozen(np.zeros((n, n))),
                    damping_fixed=_frozen(np.zeros((n, n))),
@@ -206,10 +212,10 @@ class Plant:
             whole matrix, nominal 1.
 
         """
-        M = _square('plant.M', M)
+        M = square('plant.M', M)
         n = M.shape[0]
-        K = _square('plant.K', K, n)
-        C = np.zeros((n, n)) if C is None else _square('plant.C', C, n)
+        K = square('plant.K', K, n)
+        C = np.zeros((n, n)) if C is None else square('plant.C', C, n)
         if not np.allclose(M, M.T, rtol=1e-12, atol=1e-12 * np.abs(M).max()):
             raise SpecError('plant.M', 'a symmetric matrix', M)
         if np.linalg.eigvalsh(M).min() <= 0:
@@ -219,7 +225,7 @@ class Plant:
             raise SpecError('plant.K', 'a symmetric matrix', K)
         if np.linalg.eigvalsh(K).min() < -1e-9 * scale:
             raise SpecError('plant.K', 'a positive semidefinite matrix', K)
-        D = np.eye(n)[0] if D is None else _force_vector('plant.D', D, n)
+        D = np.eye(n)[0] if D is None else force_vector('plant.D', D, n)
         zero = np.zeros((n, n))
         params = [Parameter('K', 1.0, _frozen(K), _frozen(zero), 'scale')]
         if np.any(C):
@@ -389,6 +395,37 @@ class Plant:
                 return False
         return True
 
+    def rigid_body_time(self, displacement: np.ndarray,
+                        input_limit: float) -> float:
+        """
+        Return the bang-bang time of the rigid-body part of a move (s).
+
+        ``2 sqrt(|eta_f| / (|b| u_max))`` per rigid mode, with ``eta_f``
+        the modal displacement and ``b`` the modal input gain: a lower
+        bound on the final time of the move.
+
+        Parameters
+        ----------
+        displacement : ndarray, shape (n,)
+            End minus start positions of the move (m).
+        input_limit : float
+            Force limit u_max (N).
+
+        Returns
+        -------
+        float
+            The longest of these times; 1 s when no rigid mode moves.
+
+        """
+        modes = self.modes()
+        V = modes.shapes
+        eta_f = V.T @ self.mass @ displacement
+        b = V.T @ self.forcing
+        times = [2.0 * math.sqrt(abs(eta_f[i]) / (abs(b[i]) * input_limit))
+                 for i in np.nonzero(modes.rigid)[0]
+                 if abs(b[i]) > 1e-12 and abs(eta_f[i]) > 0]
+        return max(times) if times else 1.0
+
     def describe(self) -> dict:
         """Return a plain-data description (for reports)."""
         M, C, K = self.matrices()
@@ -398,74 +435,11 @@ class Plant:
                 'parameters': {p.name: p.nominal for p in self.parameters}}
 
 
-# -- validation helpers --------------------------------------------------
-def _number(key: str, value, *, minimum: float | None = None,
-            positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float,
-                                                         np.floating,
-                                                         np.integer)):
-        raise SpecError(key, 'a number', value)
-    value = float(value)
-    if not np.isfinite(value):
-        raise SpecError(key, 'a finite number', value)
-    if positive and value <= 0:
-        raise SpecError(key, 'a positive number', value)
-    if minimum is not None and value < minimum:
-        raise SpecError(key, f'a number >= {minimum:g}', value)
-    return value
+def rigid_body_time(spec: DesignSpec) -> float:
+    """
+    Return :meth:`Plant.rigid_body_time` of the spec's move (s).
 
-
-def _positive_vector(key: str, values) -> np.ndarray:
-    if not isinstance(values, (list, tuple, np.ndarray)) or len(values) == 0:
-        raise SpecError(key, 'a non-empty list of positive numbers', values)
-    return np.array([_number(f'{key}[{i}]', v, positive=True)
-                     for i, v in enumerate(values)])
-
-
-def _square(key: str, value, n: int | None = None) -> np.ndarray:
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SpecError(key, 'a square matrix of numbers', value) from None
-    if array.ndim != 2 or array.shape[0] != array.shape[1] or array.size == 0:
-        raise SpecError(key, 'a square matrix (list of rows)', value)
-    if n is not None and array.shape[0] != n:
-        raise SpecError(key, f'a {n}x{n} matrix (as plant.M)', value)
-    if not np.all(np.isfinite(array)):
-        raise SpecError(key, 'finite entries', value)
-    return array
-
-
-def _force_vector(key: str, value, n: int) -> np.ndarray:
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
-        if not 1 <= value <= n:
-            raise SpecError(key, f'a mass index in 1..{n}', value)
-        return np.eye(n)[int(value) - 1]
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SpecError(key, f'a mass index in 1..{n} or {n} numbers',
-                        value) from None
-    if array.shape != (n,) or not np.all(np.isfinite(array)) \
-            or not np.any(array):
-        raise SpecError(key, f'a mass index in 1..{n} or a nonzero vector '
-                        f'of {n} numbers', value)
-    return array
-
-
-def _link_pattern(key: str, between, n: int) -> np.ndarray:
-    if (not isinstance(between, (list, tuple)) or len(between) != 2
-            or any(isinstance(b, bool) or not isinstance(b, (int, np.integer))
-                   for b in between)):
-        raise SpecError(key, 'two mass indices [i, j] (0 = ground)', between)
-    i, j = int(between[0]), int(between[1])
-    if not (0 <= i <= n and 0 <= j <= n) or i == j or (i == 0 and j == 0):
-        raise SpecError(key, f'two different indices in 0..{n} '
-                        '(0 = ground, not both)', between)
-    pattern = np.zeros((n, n))
-    for a, b in ((i, j), (j, i)):
-        if a:
-            pattern[a - 1, a - 1] += 1.0
-            if b:
-                pattern[a - 1, b - 1] -= 1.0
-    return pattern
+    A lower bound on the final time, and the first guess of its search.
+    """
+    return spec.plant.rigid_body_time(spec.move.end - spec.move.start,
+                                      spec.input_limit)

@@ -16,7 +16,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import SpecError
-from .plant import _number, Plant
+from .lp import SolverOptions
+from .plain_data import plain
+from .plant import Plant
+from .validators import integer, number, vector
 
 METHODS = ('time_optimal', 'robust', 'minimax')
 SOLVERS = ('auto', 'simplex', 'ipm')
@@ -155,6 +158,11 @@ class DesignOptions:
     solver: str = 'auto'
     time_limit: float = 120.0
 
+    def solver_options(self, crossover: bool = False) -> SolverOptions:
+        """Return the HiGHS options of the design's LP solves."""
+        return SolverOptions(algorithm=self.solver,
+                             time_limit=self.time_limit, crossover=crossover)
+
 
 @dataclass(frozen=True, eq=False)
 class DesignSpec:
@@ -196,7 +204,7 @@ class DesignSpec:
 
     def to_dict(self) -> dict:
         """Return the normalized plain-data form of the spec."""
-        return _plain(self.source)
+        return plain(self.source)
 
 
 def load_spec(path: str | Path) -> DesignSpec:
@@ -239,7 +247,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
             raise SpecError(key, 'a value (required key)', None)
     plant = plant_from_data(data['plant'])
     move = _move(data['move'], plant)
-    u_max = _number('input_limit', data['input_limit'], positive=True)
+    u_max = number('input_limit', data['input_limit'], positive=True)
     constraints = _constraints(data.get('constraints', []), plant)
     uncertainty = _uncertainty(data.get('uncertainty'), plant)
     design = _design(data.get('design', {}), plant, uncertainty)
@@ -248,8 +256,8 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
             'sweep_points'}:
         raise SpecError('evaluation', 'a mapping with sweep_points',
                         evaluation)
-    sweep_points = _integer('evaluation.sweep_points',
-                            evaluation.get('sweep_points', 61), 2)
+    sweep_points = integer('evaluation.sweep_points',
+                           evaluation.get('sweep_points', 61), 2)
     name = data.get('name', 'design')
     if not isinstance(name, str) or not name:
         raise SpecError('name', 'a non-empty string', name)
@@ -297,18 +305,12 @@ def plant_from_data(data: Any) -> Plant:
                        data.get('dampers') or [], data.get('force_on', 1))
 
 
-def _vector(key: str, value: Any, n: int) -> np.ndarray:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SpecError(key, f'a list of {n} numbers', value)
-    return np.array([_number(f'{key}[{i}]', v) for i, v in enumerate(value)])
-
-
 def _move(data: Any, plant: Plant) -> Move:
     if not isinstance(data, Mapping) or set(data) != {'from', 'to'}:
         raise SpecError('move', 'a mapping {from: [...], to: [...]}', data)
     n = plant.n
-    start = _vector('move.from', data['from'], n)
-    end = _vector('move.to', data['to'], n)
+    start = vector('move.from', data['from'], n)
+    end = vector('move.to', data['to'], n)
     for key, q in (('move.from', start), ('move.to', end)):
         if not plant.is_rest(q):
             raise SpecError(key, 'a rest position (K q = 0 for every '
@@ -337,7 +339,7 @@ def _constraints(data: Any, plant: Plant) -> tuple[OutputLimit, ...]:
                             unknown)
         if 'output' not in item or 'limit' not in item:
             raise SpecError(key, 'both output and limit', sorted(item))
-        row = _vector(f'{key}.output', item['output'], r)
+        row = vector(f'{key}.output', item['output'], r)
         if not np.any(row):
             raise SpecError(f'{key}.output', 'a nonzero row over the '
                             f'{r} states (positions then velocities)',
@@ -347,12 +349,12 @@ def _constraints(data: Any, plant: Plant) -> tuple[OutputLimit, ...]:
             if len(limit) != 2:
                 raise SpecError(f'{key}.limit', 'a number or [lower, upper]',
                                 limit)
-            lower = _number(f'{key}.limit[0]', limit[0])
-            upper = _number(f'{key}.limit[1]', limit[1])
+            lower = number(f'{key}.limit[0]', limit[0])
+            upper = number(f'{key}.limit[1]', limit[1])
             if not lower < upper:
                 raise SpecError(f'{key}.limit', 'lower < upper', limit)
         else:
-            upper = _number(f'{key}.limit', limit, positive=True)
+            upper = number(f'{key}.limit', limit, positive=True)
             lower = -upper
         objective = item.get('objective', True)
         if not isinstance(objective, bool):
@@ -391,8 +393,8 @@ def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
         if name not in plant.parameter_names:
             raise SpecError(f'{key}.parameter',
                             f'one of {list(plant.parameter_names)}', name)
-        low = _number(f'{key}.low', item.get('low'), minimum=0.0)
-        high = _number(f'{key}.high', item.get('high'), minimum=0.0)
+        low = number(f'{key}.low', item.get('low'), minimum=0.0)
+        high = number(f'{key}.high', item.get('high'), minimum=0.0)
         if not low < high:
             raise SpecError(f'{key}.high', f'a value above low ({low:g})',
                             high)
@@ -400,23 +402,12 @@ def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
         if not low <= nominal <= high:
             raise SpecError(f'{key}', f'a range containing the nominal '
                             f'{name} = {nominal:g}', [low, high])
-        samples = _integer(f'{key}.samples', item.get('samples', 5), 1)
+        samples = integer(f'{key}.samples', item.get('samples', 5), 1)
         out.append(Uncertainty(name, low, high, samples))
     names = [u.parameter for u in out]
     if len(set(names)) != len(names):
         raise SpecError('uncertainty', 'each parameter once', names)
     return tuple(out)
-
-
-def _integer(key: str, value: Any, minimum: int,
-             maximum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise SpecError(key, 'an integer', value)
-    if value < minimum or (maximum is not None and value > maximum):
-        bound = f'>= {minimum}' if maximum is None \
-            else f'in {minimum}..{maximum}'
-        raise SpecError(key, f'an integer {bound}', value)
-    return int(value)
 
 
 def _design(data: Any, plant: Plant,
@@ -431,12 +422,12 @@ def _design(data: Any, plant: Plant,
     method = data.get('method', d.method)
     if method not in METHODS:
         raise SpecError('design.method', ' | '.join(METHODS), method)
-    intervals = _integer('design.intervals', data.get('intervals',
-                                                      d.intervals), 10,
-                         200000)
+    intervals = integer('design.intervals', data.get('intervals',
+                                                     d.intervals), 10,
+                        200000)
     final_time = data.get('final_time')
     if final_time is not None:
-        final_time = _number('design.final_time', final_time, positive=True)
+        final_time = number('design.final_time', final_time, positive=True)
     if method == 'minimax' and final_time is None:
         raise SpecError('design.final_time', 'a positive duration in s '
                         '(required by the minimax design)', None)
@@ -449,50 +440,38 @@ def _design(data: Any, plant: Plant,
     postprocess = data.get('postprocess', d.postprocess)
     if not isinstance(postprocess, bool):
         raise SpecError('design.postprocess', 'true or false', postprocess)
-    tol = _number('design.time_tolerance',
-                  data.get('time_tolerance', d.time_tolerance), positive=True)
+    tol = number('design.time_tolerance',
+                 data.get('time_tolerance', d.time_tolerance), positive=True)
     if tol > 0.01:
         raise SpecError('design.time_tolerance', 'a relative tolerance '
                         '<= 0.01', tol)
     return DesignOptions(
         method=method, intervals=intervals, final_time=final_time,
-        energy_tolerance=_number('design.energy_tolerance',
-                                 data.get('energy_tolerance',
-                                          d.energy_tolerance), positive=True),
-        pseudo_spring=_number('design.pseudo_spring',
-                              data.get('pseudo_spring', d.pseudo_spring),
-                              positive=True),
-        polygon_sides=_integer('design.polygon_sides',
-                               data.get('polygon_sides', d.polygon_sides),
-                               3, 64),
+        energy_tolerance=number('design.energy_tolerance',
+                                data.get('energy_tolerance',
+                                         d.energy_tolerance), positive=True),
+        pseudo_spring=number('design.pseudo_spring',
+                             data.get('pseudo_spring', d.pseudo_spring),
+                             positive=True),
+        polygon_sides=integer('design.polygon_sides',
+                              data.get('polygon_sides', d.polygon_sides),
+                              3, 64),
         time_tolerance=tol,
-        oversample=_integer('design.oversample',
-                            data.get('oversample', d.oversample), 1, 64),
+        oversample=integer('design.oversample',
+                           data.get('oversample', d.oversample), 1, 64),
         postprocess=postprocess, solver=solver,
-        time_limit=_number('design.time_limit',
-                           data.get('time_limit', d.time_limit),
-                           positive=True))
+        time_limit=number('design.time_limit',
+                          data.get('time_limit', d.time_limit),
+                          positive=True))
 
 
 # -- normalized plain data ------------------------------------------------------
 def _normalized(data: Mapping[str, Any]) -> dict:
-    out = _plain(dict(data))
+    out = plain(dict(data))
     out.setdefault('name', 'design')
     out.setdefault('constraints', [])
     out.setdefault('design', {})
     return out
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 __all__ = ['DesignSpec', 'DesignOptions', 'Move', 'OutputLimit',

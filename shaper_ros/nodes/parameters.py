@@ -22,17 +22,27 @@ uncertainty.parameter, .low,   uncertainty (parameter '' means none)
 .high, .samples
 =============================  =============================================
 
-This module has no ROS import: the nodes declare the parameters from
-:data:`SPEC_PARAMETERS` and convert with :func:`spec_data`.
+The nodes declare their parameters from these tables with :func:`declare`
+and convert them with :func:`spec_data`; :func:`coerce_numbers`,
+:func:`values`, :func:`reject` and :func:`accept` are the rclpy plumbing
+around their parameter callbacks.
 """
 
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 import math
-from typing import Any, Mapping
+from typing import Any, Callable, Iterable, Mapping
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
+                                ParameterDescriptor, SetParametersResult)
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ..design.errors import SpecError
+from ..design.plain_data import plain
 
 
 @dataclass(frozen=True)
@@ -309,3 +319,109 @@ def parameter_for_key(key: str) -> str:
     if base.startswith('plant.') and base.count('.') > 1:
         base = '.'.join(base.split('.')[:2])
     return base
+
+
+# ------------------------------------------------------- rclpy plumbing
+
+_TYPES = {
+    'double': Parameter.Type.DOUBLE,
+    'integer': Parameter.Type.INTEGER,
+    'bool': Parameter.Type.BOOL,
+    'string': Parameter.Type.STRING,
+    'double_array': Parameter.Type.DOUBLE_ARRAY,
+    'bool_array': Parameter.Type.BOOL_ARRAY,
+    'string_array': Parameter.Type.STRING_ARRAY,
+}
+
+
+def declare(node: Node, infos: Iterable[ParamInfo]) -> None:
+    """
+    Declare typed parameters with descriptors and ranges.
+
+    Empty array defaults cannot carry their type in rclpy, so such a
+    parameter is declared by type and then set to its default unless a
+    parameters file already gave it a value.
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    infos : iterable of ParamInfo
+        What to declare.
+
+    """
+    for info in infos:
+        desc = ParameterDescriptor(description=info.description)
+        if info.kind == 'double' and info.low is not None:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(info.low), to_value=float(info.high),
+                step=0.0)]
+        if info.kind == 'integer' and info.low is not None:
+            desc.integer_range = [IntegerRange(
+                from_value=int(info.low), to_value=int(info.high), step=1)]
+        ptype = _TYPES[info.kind]
+        if isinstance(info.default, list) and not info.default:
+            node.declare_parameter(info.name, ptype, desc)
+            try:
+                node.get_parameter(info.name)
+            except ParameterUninitializedException:
+                node.set_parameters([Parameter(info.name, ptype, [])])
+        else:
+            default = float(info.default) if info.kind == 'double' \
+                else info.default
+            if info.kind == 'double_array':
+                default = [float(v) for v in default]
+            node.declare_parameter(info.name, default, desc)
+
+
+def coerce_numbers(node: Node) -> Callable[[list], list]:
+    """
+    Return a pre-set callback turning integers into declared doubles.
+
+    ``ros2 param set /shaper input_limit 2`` sends an integer; the
+    parameter is a double.  Converting here beats rejecting the value.
+    """
+    def callback(params: list) -> list:
+        out = []
+        for p in params:
+            if node.has_parameter(p.name):
+                want = node.get_parameter(p.name).type_
+                if want == Parameter.Type.DOUBLE and \
+                        p.type_ == Parameter.Type.INTEGER:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE,
+                                  float(p.value))
+                elif want == Parameter.Type.DOUBLE_ARRAY and \
+                        p.type_ == Parameter.Type.INTEGER_ARRAY:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY,
+                                  [float(v) for v in p.value])
+            out.append(p)
+        return out
+    return callback
+
+
+def parameter_value(value: Any) -> Any:
+    """
+    Return a parameter value as plain Python data (arrays as lists).
+
+    Values set over the parameter services arrive as ``array.array``; NaN
+    and inf are kept, so that the spec's checks name them.
+    """
+    if isinstance(value, array.array):
+        value = value.tolist()
+    return plain(value, keep_nonfinite=True)
+
+
+def values(node: Node, names: Iterable[str]) -> dict:
+    """Return the current values of parameters as plain Python data."""
+    return {name: parameter_value(node.get_parameter(name).value)
+            for name in names}
+
+
+def reject(reason: str) -> SetParametersResult:
+    """Return a failed SetParametersResult."""
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def accept() -> SetParametersResult:
+    """Return a successful SetParametersResult."""
+    return SetParametersResult(successful=True)

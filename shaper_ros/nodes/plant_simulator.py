@@ -23,9 +23,9 @@ Service ``~/reset`` (std_srvs/Trigger) returns the plant to rest at
 
 from __future__ import annotations
 
-import json
 import math
 import threading
+from typing import Sequence
 
 import numpy as np
 from rclpy.node import Node
@@ -33,8 +33,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from . import common
+from . import parameters
 from .parameters import ParamInfo, plant_data, PLANT_PARAMETERS
+from .periodic import run_at
+from .rclpy_compat import PolledGroup, take_all
+from .runtime import spin
+from .. import interface
 from ..design.discrete import Propagator
 from ..design.errors import SpecError
 from ..design.spec import plant_from_data
@@ -55,6 +59,12 @@ SIM_PARAMETERS = (
 PLANT_NAMES = tuple(p.name for p in PLANT_PARAMETERS)
 
 
+def finite(values: Sequence[float]) -> bool:
+    """Return whether all values are finite numbers."""
+    return all(isinstance(v, (int, float)) and math.isfinite(v)
+               for v in values)
+
+
 def build_plant(values: dict):
     """Return the Plant of the plant.* parameter values (SpecError if bad)."""
     return plant_from_data(plant_data(values))
@@ -67,13 +77,13 @@ class PlantSimulator(Node):
         super().__init__(node_name, **kwargs)
         self._lock = threading.RLock()
         self._declaring = True
-        common.declare(self, PLANT_PARAMETERS + SIM_PARAMETERS)
+        parameters.declare(self, PLANT_PARAMETERS + SIM_PARAMETERS)
         self._declaring = False
-        self.add_pre_set_parameters_callback(common.coerce_numbers(self))
+        self.add_pre_set_parameters_callback(parameters.coerce_numbers(self))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._applied)
 
-        self._plant = build_plant(common.values(self, PLANT_NAMES))
+        self._plant = build_plant(parameters.values(self, PLANT_NAMES))
         self._propagator = Propagator(*self._plant.state_space())
         self._settings()
         self._row = self._output_row(self._plant, self._param('output'))
@@ -86,27 +96,26 @@ class PlantSimulator(Node):
         self._timed_out = False
         self._reset_state()
 
-        self._joint_pub = self.create_publisher(JointState, 'joint_states',
-                                                common.STREAM)
-        self._defl_pub = self.create_publisher(Float64, 'deflection',
-                                               common.STREAM)
-        self._plant_pub = self.create_publisher(String, '~/plant',
-                                                common.LATCHED)
+        self._joint_pub = self.create_publisher(
+            JointState, interface.JOINT_STATES, interface.STREAM)
+        self._defl_pub = self.create_publisher(
+            Float64, interface.DEFLECTION, interface.STREAM)
+        self._plant_pub = self.create_publisher(String, interface.PLANT,
+                                                interface.LATCHED)
         self._publish_plant()
-        # forces are taken by the state thread, not the executor: rclpy's
-        # executor costs ~0.5 ms of Python per message (60 % of a core at
-        # 1 kHz here); each force is applied at its send stamp, so taking
-        # it at the next tick changes nothing in the integration
+        # forces are taken by the state thread (see rclpy_compat); each is
+        # applied at its send stamp, so taking it at the next tick changes
+        # nothing in the integration
         self._force_sub = self.create_subscription(
-            Float64, 'force', self._on_force, common.STREAM,
-            callback_group=common.PolledGroup())
-        self.create_service(Trigger, '~/reset', self._on_reset)
+            Float64, interface.FORCE, self._on_force, interface.STREAM,
+            callback_group=PolledGroup())
+        self.create_service(Trigger, interface.RESET, self._on_reset)
         self._timer = None
         self._make_timer()
 
     # -- parameters -----------------------------------------------------------
     def _param(self, name: str):
-        return common.plain(self.get_parameter(name).value)
+        return parameters.parameter_value(self.get_parameter(name).value)
 
     @staticmethod
     def _output_row(plant, row) -> np.ndarray:
@@ -118,7 +127,7 @@ class PlantSimulator(Node):
             else:
                 out[0] = 1.0
             return out
-        if len(row) != r or not common.finite(row):
+        if len(row) != r or not finite(row):
             raise SpecError('output', f'{r} finite numbers (positions then '
                             'velocities) or empty', row)
         return np.array(row, float)
@@ -128,7 +137,7 @@ class PlantSimulator(Node):
         n = plant.n
         if not position:
             return np.zeros(2 * n)
-        if len(position) != n or not common.finite(position):
+        if len(position) != n or not finite(position):
             raise SpecError('initial_position', f'{n} finite numbers or '
                             'empty', position)
         if not plant.is_rest(np.array(position, float)):
@@ -138,23 +147,24 @@ class PlantSimulator(Node):
 
     def _validate(self, params: list):
         if self._declaring:
-            return common.accept()
-        changed = {p.name: common.plain(p.value) for p in params}
-        current = common.values(self, PLANT_NAMES + ('output',
-                                                     'initial_position'))
+            return parameters.accept()
+        changed = {p.name: parameters.parameter_value(p.value)
+                   for p in params}
+        current = parameters.values(self, PLANT_NAMES + ('output',
+                                                         'initial_position'))
         current.update(changed)
         try:
             plant = build_plant({k: current[k] for k in PLANT_NAMES})
             self._output_row(plant, current['output'])
             self._initial(plant, current['initial_position'])
         except SpecError as exc:
-            return common.reject(str(exc))
-        return common.accept()
+            return parameters.reject(str(exc))
+        return parameters.accept()
 
     def _applied(self, params: list) -> None:
         names = {p.name for p in params}
         if names & set(PLANT_NAMES + ('output', 'initial_position')):
-            plant = build_plant(common.values(self, PLANT_NAMES))
+            plant = build_plant(parameters.values(self, PLANT_NAMES))
             with self._lock:
                 same = plant.n == self._plant.n
                 self._propagate(self._clock_ns())
@@ -183,14 +193,15 @@ class PlantSimulator(Node):
     def _publish_plant(self) -> None:
         """Publish the simulated plant (latched), so a recording knows it."""
         with self._lock:
-            data = {'plant': plant_data(common.values(self, PLANT_NAMES)),
+            data = {'plant': plant_data(parameters.values(self,
+                                                          PLANT_NAMES)),
                     'values': self._plant.values(),
                     'output': self._row.tolist(),
                     'initial_position': self._x0[:self._plant.n].tolist()}
-        self._plant_pub.publish(String(data=json.dumps(data)))
+        self._plant_pub.publish(interface.encode_json(data))
 
     def _make_timer(self) -> None:
-        self._timer = common.run_at(
+        self._timer = run_at(
             self._timer, float(self.get_parameter('publish_rate').value),
             self._tick, 'states')
 
@@ -258,7 +269,7 @@ class PlantSimulator(Node):
                 self.get_logger().info('force commands are back')
 
     def _tick(self) -> None:
-        for msg, info in common.take_all(self._force_sub):
+        for msg, info in take_all(self._force_sub):
             self._on_force(msg, info)
         now = self._clock_ns()
         warn = False
@@ -319,7 +330,7 @@ class PlantSimulator(Node):
 
 def main(args=None) -> int:
     """Run the plant simulator (``ros2 run shaper_ros plant_simulator``)."""
-    return common.spin(PlantSimulator, args)
+    return spin(PlantSimulator, args)
 
 
 if __name__ == '__main__':

@@ -9,16 +9,13 @@ MCAP storage does (see :mod:`shaper_ros.recording`).  Log time is the
 receive stamp, publish time the send stamp.  A chunk is written out at the
 latest ``max_chunk_seconds`` after its first message, so a recorder killed
 with SIGKILL loses at most that much; SIGINT and SIGTERM finalize the file.
-
-Messages are taken from the middleware by a drain thread, not by rclpy's
-executor (whose Python costs about half a millisecond per message, too much
-for several kilohertz).
+Messages are taken by a drain thread, not by the executor (see
+:mod:`.rclpy_compat`).
 """
 
 from __future__ import annotations
 
 from datetime import datetime
-import importlib
 import sys
 import threading
 
@@ -27,13 +24,15 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-from . import common
-from .parameters import ParamInfo
+from .parameters import declare, ParamInfo
+from .periodic import PeriodicThread
+from .rclpy_compat import PolledGroup, take_all
+from .runtime import spin
+from ..interface import message_class, TOPICS
 from ..recording import BagWriter, qos_to_dict
 
-DEFAULT_TOPICS = ['force', 'joint_states', 'deflection', 'shaper/profile',
-                  'shaper/design_report', 'shaper/events',
-                  'plant_simulator/plant']
+#: The package's topics (relative: they resolve at the root).
+DEFAULT_TOPICS = [t.lstrip('/') for t in TOPICS]
 
 RECORDER_PARAMETERS = (
     ParamInfo('topics', DEFAULT_TOPICS, 'string_array',
@@ -55,12 +54,6 @@ RECORDER_PARAMETERS = (
 
 # queue of a recording subscription: what may arrive between two drains
 _DEPTH = 5000
-
-
-def message_class(type_name: str):
-    """Return the Python class of ``pkg/msg/Type`` (imports ``pkg.msg``)."""
-    pkg, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def _subscription_qos(offered: list) -> QoSProfile:
@@ -87,7 +80,7 @@ class Recorder(Node):
 
     def __init__(self, node_name: str = 'shaper_recorder', **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        common.declare(self, RECORDER_PARAMETERS)
+        declare(self, RECORDER_PARAMETERS)
         names = list(self.get_parameter('topics').value)
         self._wanted = {self._absolute(t) for t in names}
         self._everything = not names
@@ -102,17 +95,17 @@ class Recorder(Node):
         self._lock = threading.Lock()
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
-        self._group = common.PolledGroup()
+        self._group = PolledGroup()
         self._closed = False
         self.get_logger().info(
             f'recording {sorted(self._wanted) if not self._everything else "every topic"} '
             f'to {self.writer.path}')
         self._discover()
         period = float(self.get_parameter('discovery_period').value)
-        self._scan = common.PeriodicThread(1.0 / period, self._discover,
-                                           'discovery')
+        self._scan = PeriodicThread(1.0 / period, self._discover,
+                                    'discovery')
         self._scan.start()
-        self._drain_thread = common.PeriodicThread(
+        self._drain_thread = PeriodicThread(
             float(self.get_parameter('drain_rate').value), self.drain,
             'drain')
         self._drain_thread.start()
@@ -168,7 +161,7 @@ class Recorder(Node):
             if self._closed:
                 return 0
             for topic, sub in self._subs.items():
-                for data, info in common.take_all(sub):
+                for data, info in take_all(sub):
                     self.writer.write(topic, data,
                                       info['received_timestamp'],
                                       info['source_timestamp'])
@@ -205,7 +198,7 @@ class Recorder(Node):
 
 def main(args=None) -> int:
     """Run the recorder (``ros2 run shaper_ros shaper_recorder``)."""
-    return common.spin(Recorder, args)
+    return spin(Recorder, args)
 
 
 if __name__ == '__main__':

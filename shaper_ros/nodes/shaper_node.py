@@ -23,22 +23,22 @@ fails; a new one takes effect at the next start), ``~/start``, ``~/stop``.
 from __future__ import annotations
 
 from concurrent.futures.process import BrokenProcessPool
-import json
-import math
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
-from std_msgs.msg import (Float64, Float64MultiArray, MultiArrayDimension,
-                          String)
+from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from . import common
+from . import parameters
 from .parameters import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
+from .periodic import run_at
+from .runtime import spin
 from .worker import make_pool, run_design
+from .. import interface
 from ..design.errors import SpecError
 from ..design.force_profile import Profile
 from ..design.spec import spec_from_dict
@@ -63,20 +63,20 @@ class ShaperNode(Node):
         self._lock = threading.RLock()
         self._destroyed = False
         self._declaring = True
-        common.declare(self, SPEC_PARAMETERS + NODE_PARAMETERS)
+        parameters.declare(self, SPEC_PARAMETERS + NODE_PARAMETERS)
         self._declaring = False
-        self.add_pre_set_parameters_callback(common.coerce_numbers(self))
+        self.add_pre_set_parameters_callback(parameters.coerce_numbers(self))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._applied)
 
-        self._force_pub = self.create_publisher(Float64, 'force',
-                                                common.STREAM)
+        self._force_pub = self.create_publisher(Float64, interface.FORCE,
+                                                interface.STREAM)
         self._profile_pub = self.create_publisher(
-            Float64MultiArray, '~/profile', common.LATCHED)
+            Float64MultiArray, interface.PROFILE, interface.LATCHED)
         self._report_pub = self.create_publisher(
-            DiagnosticStatus, '~/design_report', common.LATCHED)
-        self._event_pub = self.create_publisher(String, '~/events',
-                                                common.EVENTS)
+            DiagnosticStatus, interface.DESIGN_REPORT, interface.LATCHED)
+        self._event_pub = self.create_publisher(
+            String, interface.EVENTS_TOPIC, interface.EVENTS)
 
         # profile in service, profile waiting for the next start
         self._profile: Profile | None = None
@@ -92,17 +92,15 @@ class ShaperNode(Node):
         self._pool = pool or make_pool()
         self._timer = None
         self._make_timer()
-        # The force stream has a thread of its own (common.PeriodicThread);
-        # the executor serves requests on one thread (rclpy's multi-threaded
-        # executor starves timers, ros2/rclpy#1223).  The redesign is a
-        # coroutine that waits for the worker process, in a callback group
-        # of its own (a pending coroutine holds its group), and a guard
-        # condition wakes the executor when the design is done.
+        # The force stream has a thread of its own (see rclpy_compat).  The
+        # redesign is a coroutine that waits for the worker process, in a
+        # callback group of its own (a pending coroutine holds its group),
+        # and a guard condition wakes the executor when the design is done.
         self._wake = self.create_guard_condition(lambda: None)
-        self.create_service(Trigger, '~/redesign', self._on_redesign,
+        self.create_service(Trigger, interface.REDESIGN, self._on_redesign,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(Trigger, '~/start', self._on_start)
-        self.create_service(Trigger, '~/stop', self._on_stop)
+        self.create_service(Trigger, interface.START, self._on_start)
+        self.create_service(Trigger, interface.STOP, self._on_stop)
         self._initial = threading.Thread(target=self._initial_design,
                                          daemon=True)
         self._initial.start()
@@ -110,42 +108,42 @@ class ShaperNode(Node):
     # -- parameters -----------------------------------------------------
     def spec_parameters(self) -> dict:
         """Return the spec parameters' current values."""
-        return common.values(self, SPEC_NAMES)
+        return parameters.values(self, SPEC_NAMES)
 
     def _validate(self, params: list) -> object:
         if self._declaring:
-            return common.accept()
+            return parameters.accept()
         changed = {p.name: p.value for p in params}
         for name, value in changed.items():
             if name == 'profile_file' and value:
                 try:
                     Profile.from_csv(value)
                 except SpecError as exc:
-                    return common.reject(str(exc))
+                    return parameters.reject(str(exc))
         candidate = self.spec_parameters()
-        candidate.update({k: common.plain(v) for k, v in changed.items()
-                          if k in SPEC_NAMES})
+        candidate.update({k: parameters.parameter_value(v)
+                          for k, v in changed.items() if k in SPEC_NAMES})
         try:
             spec_from_dict(spec_data(candidate, self.get_name()))
         except SpecError as exc:
             key = parameter_for_key(exc.key)
             if any(n == key or n.startswith(key + '.') or key.startswith(n)
                    for n in changed):
-                return common.reject(str(exc))
+                return parameters.reject(str(exc))
             # the value itself is fine; another parameter has to follow
             # (e.g. move.from after a change of plant.masses)
             self.get_logger().warning(
                 f'accepted {sorted(changed)}, but the spec is not '
                 f'consistent yet: {exc}; set the related parameters before '
                 '~/redesign')
-        return common.accept()
+        return parameters.accept()
 
     def _applied(self, params: list) -> None:
         if any(p.name == 'publish_rate' for p in params):
             self._make_timer()
 
     def _make_timer(self) -> None:
-        self._timer = common.run_at(
+        self._timer = run_at(
             self._timer, float(self.get_parameter('publish_rate').value),
             self._tick, 'force')
 
@@ -172,15 +170,16 @@ class ShaperNode(Node):
         data = {'event': kind, 'maneuver': self._maneuver,
                 'profile': self._profile_id,
                 'stamp': self.get_clock().now().nanoseconds * 1e-9, **extra}
-        self._event_pub.publish(String(data=json.dumps(data)))
+        self._event_pub.publish(interface.encode_json(data))
 
     def _install(self, profile: Profile, report: dict) -> None:
         """Put a profile in service and publish it (lock held)."""
         self._profile = profile
         self._values = [float(v) for v in profile.values]
         self._profile_id += 1
-        self._publish_profile(profile)
-        self._publish_report(report)
+        self._profile_pub.publish(interface.encode_profile(profile))
+        self._report_pub.publish(interface.encode_report(
+            report, self.get_name(), self._profile_id))
         self._event('profile', final_time=profile.final_time,
                     method=report.get('method'))
 
@@ -188,30 +187,6 @@ class ShaperNode(Node):
         if self._pending is not None:
             self._install(*self._pending)
             self._pending = None
-
-    def _publish_profile(self, profile: Profile) -> None:
-        n = profile.intervals + 1
-        msg = Float64MultiArray()
-        msg.layout.dim = [
-            MultiArrayDimension(label='time_s,force_N', size=2, stride=2 * n),
-            MultiArrayDimension(label='sample', size=n, stride=n)]
-        times = [k * profile.sample_time for k in range(n)]
-        msg.data = times + [float(v) for v in profile.values] + [0.0]
-        self._profile_pub.publish(msg)
-
-    def _publish_report(self, report: dict) -> None:
-        keys = ('method', 'status', 'final_time', 'sample_time', 'intervals',
-                'max_output', 'residual_energy', 'solve_seconds', 'name')
-        msg = DiagnosticStatus(level=DiagnosticStatus.OK,
-                               name=f'{self.get_name()}: design',
-                               message=str(report.get('message', '')))
-        msg.values = [KeyValue(key=k, value=_text(report.get(k)))
-                      for k in keys]
-        msg.values.append(KeyValue(key='profile_id',
-                                   value=str(self._profile_id)))
-        msg.values.append(KeyValue(key='report_json',
-                                   value=json.dumps(report, default=str)))
-        self._report_pub.publish(msg)
 
     # -- design -----------------------------------------------------------------
     def _submit(self):
@@ -348,7 +323,7 @@ class ShaperNode(Node):
             tf = self._profile.final_time
         # the first force goes out now, not at the next tick
         self._force_pub.publish(Float64(data=value))
-        return True, f'maneuver {self._maneuver} started: {tf:.6g} s'
+        return True, interface.started(self._maneuver, tf)
 
     def stop(self) -> tuple[bool, str]:
         """Abort the maneuver: the force goes to zero now."""
@@ -392,15 +367,9 @@ class ShaperNode(Node):
         super().destroy_node()
 
 
-def _text(value) -> str:
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else 'nan'
-    return '' if value is None else str(value)
-
-
 def main(args=None) -> int:
     """Run the shaper node (``ros2 run shaper_ros shaper_node``)."""
-    return common.spin(ShaperNode, args)
+    return spin(ShaperNode, args)
 
 
 if __name__ == '__main__':

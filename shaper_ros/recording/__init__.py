@@ -2,30 +2,18 @@
 Recording: rosbag2-compatible MCAP bags written and read without rosbag2.
 
 :mod:`.schema` finds message definitions and type hashes in the installed interface
-packages; :mod:`.bag` writes bags that ``ros2 bag``, Foxglove, ``mcap`` and ``rosbags``
-read, survive SIGKILL up to the last chunk, and reads them back (also when truncated).
+packages; :mod:`.qos` holds QoS profiles as plain data and their YAML; :mod:`.metadata`
+the bag metadata (metadata.yaml and the ``rosbag2`` record); :mod:`.writer` writes bags
+that ``ros2 bag``, Foxglove, ``mcap`` and ``rosbags`` read and that survive SIGKILL up to
+the last chunk; :mod:`.reader` reads them back, also when truncated.  Nothing here imports
+rclpy at import time.
 """
 
-from .bag import (
-    bag_files,
-    bag_metadata,
-    bag_topics,
-    BagMessage,
-    BagWriter,
-    decode_messages,
-    DecodedBagMessage,
-    dict_to_qos,
-    INFINITE_DURATION,
-    mcap_is_complete,
-    normalize_qos,
-    qos_from_list,
-    qos_from_yaml,
-    qos_profile_yaml,
-    qos_to_dict,
-    read_bag,
-    ROSBAG2_VERSION,
-    TopicInfo,
-)
+from .metadata import ROSBAG2_VERSION
+from .qos import dict_to_qos, INFINITE_DURATION, normalize_qos, qos_from_list
+from .qos import qos_from_yaml, qos_profile_yaml, qos_to_dict
+from .reader import bag_files, bag_metadata, bag_topics, BagMessage, decode_messages
+from .reader import DecodedBagMessage, mcap_is_complete, read_bag, TopicInfo
 from .schema import (
     find_interface_file,
     find_msg_file,
@@ -35,6 +23,7 @@ from .schema import (
     ros2msg_schema,
     type_hash,
 )
+from .writer import BagWriter
 
 __all__ = [
     'bag_files', 'bag_metadata', 'bag_topics', 'BagMessage', 'BagWriter', 'decode_messages',

@@ -1,10 +1,10 @@
 """
 Message definitions for MCAP schemas, found in the installed interface packages.
 
-rosbag2's MCAP storage plugin (``rosbag2_storage_mcap``, message_definition_cache.cpp)
-stores for each type a ``ros2msg`` schema: the type's ``.msg`` file verbatim, then every
-dependency once, depth-first (the dependencies of one file in sorted order), each after a
-newline, a line of 80 ``=`` and a line ``MSG: pkg/Type``.  The channel metadata carries
+rosbag2's MCAP storage plugin (``rosbag2_storage_mcap``) stores for each type a
+``ros2msg`` schema: the type's ``.msg`` file verbatim, then every dependency once,
+depth-first (the dependencies of one file in sorted order), each after a newline, a line
+of 80 ``=`` and a line ``MSG: pkg/Type``.  The channel metadata carries
 ``topic_type_hash``, the RIHS01 hash that rosidl writes into ``share/PKG/msg/Type.json``.
 
 The files are looked up with ament_index_python when ``AMENT_PREFIX_PATH`` is set (a ROS

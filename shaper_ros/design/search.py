@@ -1,0 +1,295 @@
+"""
+Numerics of the final-time search: trial points, bracket, prediction, levels.
+
+The time-optimal design looks for the smallest final time tf at which the
+move can be made.  The caller supplies gamma(tf), how large a fraction of
+the move can be made in tf under all limits: tf is feasible iff
+gamma >= 1.  ``log gamma`` is smooth in ``s = log tf``, so a safeguarded
+secant on s finds the crossing in a few evaluations (:func:`bracket`).
+
+The search runs on a ladder of resolutions N (:func:`resolution_levels`):
+each coarse level's root predicts the next one's (:func:`predict_root`),
+so the finest, costliest level typically needs two to four evaluations.
+
+Nothing here builds or solves an LP: gamma comes as a callable, everything
+else as numbers, so these functions are tested on synthetic gamma.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, NamedTuple, Sequence
+
+# gamma(tf) -> (gamma, ok, payload): ``ok`` False stops the search and
+# hands ``payload`` back as the failure.
+Gamma = Callable[[float], tuple[float, bool, Any]]
+
+# The ladder: ratio between levels, fewest intervals of the coarsest, and N
+# from which the level just below the finest is N/3.
+LEVEL_RATIO = 6
+MIN_LEVEL = 24
+CLOSE_LEVEL = 1000
+# Coarsest level: at least this many intervals per radian that the fastest
+# mode turns through in the guessed final time (about 9 per period).
+INTERVALS_PER_RADIAN = 1.5
+# Order p of the convergence tf*(N) = tf* + c N^-p of the discrete optimum,
+# measured on the paper's benchmark between N = 250 and 2000, and the
+# change of log tf* between levels below which it applies.
+CONVERGENCE_ORDER = 1.3
+ASYMPTOTIC_CHANGE = 1e-3
+
+
+@dataclass
+class TrialPoint:
+    """
+    One evaluation of gamma, in logarithms.
+
+    Attributes
+    ----------
+    s : float
+        log tf.
+    g : float
+        log gamma(tf): >= 0 where tf is feasible.
+    gamma : float
+        gamma(tf) itself.
+    payload : Any
+        What the gamma callable returned with it.
+
+    """
+
+    s: float
+    g: float
+    gamma: float
+    payload: Any
+
+
+class Bracket(NamedTuple):
+    """
+    The outcome of :func:`bracket`.
+
+    Attributes
+    ----------
+    lo : TrialPoint or None
+        Largest s tried with gamma < 1.
+    hi : TrialPoint or None
+        Smallest s tried with gamma >= 1.
+    slope : float
+        Last secant slope d log gamma / d log tf (for the next level).
+    failure : Any
+        None, or the payload of the evaluation that failed.
+
+    """
+
+    lo: TrialPoint | None
+    hi: TrialPoint | None
+    slope: float
+    failure: Any
+
+
+def secant_root(lo: TrialPoint, hi: TrialPoint) -> float:
+    """
+    Return the s where the secant through ``lo`` and ``hi`` crosses g = 0.
+
+    Parameters
+    ----------
+    lo, hi : TrialPoint
+        Two points with different g.
+
+    Returns
+    -------
+    float
+        The estimated log tf of gamma = 1.
+
+    """
+    return lo.s - lo.g * (hi.s - lo.s) / (hi.g - lo.g)
+
+
+def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
+               tol: float, stalled: bool) -> float:
+    """
+    Return the next log tf to try.
+
+    With both ends, aim just past the secant root (by tol/3) on the side
+    that lets one more evaluation close the bracket, kept 5 % of the width
+    inside it; bisect when secant steps stall or g is equal at both ends.
+    With one end, step along ``slope`` to just past the estimated root, by
+    at least tol/2 and at most 1 (a factor e in tf).
+
+    Parameters
+    ----------
+    lo, hi : TrialPoint or None
+        The ends found so far (at least one).
+    slope : float
+        Estimate of d log gamma / d log tf (> 0).
+    tol : float
+        Width of log tf that closes the bracket.
+    stalled : bool
+        The last secant steps did not halve the bracket.
+
+    Returns
+    -------
+    float
+
+    """
+    if lo is not None and hi is not None:
+        width = hi.s - lo.s
+        if stalled or hi.g == lo.g:
+            return lo.s + 0.5 * width
+        est = secant_root(lo, hi)
+        if hi.s - (est - tol / 3) <= tol:
+            trial = est - tol / 3
+        elif (est + tol / 3) - lo.s <= tol:
+            trial = est + tol / 3
+        else:
+            trial = est
+        margin = 0.05 * width
+        return min(max(trial, lo.s + margin), hi.s - margin)
+    if lo is not None:
+        est = lo.s - lo.g / slope
+        return min(max(est + tol / 3, lo.s + tol / 2), lo.s + 1.0)
+    est = hi.s - hi.g / slope
+    return max(min(est - tol / 3, hi.s - tol / 2), hi.s - 1.0)
+
+
+def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
+            max_evals: int = 60, straddle: bool = False) -> Bracket:
+    """
+    Find lo (gamma < 1) and hi (gamma >= 1) with hi.s - lo.s <= tol.
+
+    With ``straddle`` (a good prediction ``s0`` of the root, from coarser
+    levels) the first two trials are ``s0 + tol/3`` and ``s0 - tol/3``:
+    two evaluations close the bracket when the prediction is within tol/3.
+
+    Parameters
+    ----------
+    gamma : callable
+        ``gamma(tf) -> (gamma, ok, payload)``.
+    s0 : float
+        First log tf to try (or the predicted root, with ``straddle``).
+    slope : float
+        Estimate of d log gamma / d log tf (> 0) for the first steps.
+    tol : float
+        Largest width of the bracket in log tf (relative width in tf).
+    max_evals : int, optional
+        Most evaluations of ``gamma``.
+    straddle : bool, optional
+        Start on both sides of ``s0``.
+
+    Returns
+    -------
+    Bracket
+        ``lo`` or ``hi`` is None when gamma did not cross 1 within
+        ``max_evals`` evaluations; the width exceeds ``tol`` only when
+        ``max_evals`` ran out.
+
+    """
+    lo = hi = None
+    s = s0 + tol / 3 if straddle else s0
+    widths: list[float] = []
+    for count in range(max_evals):
+        value, ok, payload = gamma(math.exp(s))
+        if not ok:
+            return Bracket(lo, hi, slope, payload)
+        g = math.log(max(value, 1e-300))
+        p = TrialPoint(s, g, value, payload)
+        if g >= 0:
+            hi = p if hi is None or s < hi.s else hi
+        else:
+            lo = p if lo is None or s > lo.s else lo
+        if lo is not None and hi is not None:
+            width = hi.s - lo.s
+            if width <= tol:
+                return Bracket(lo, hi, slope, None)
+            if hi.g > lo.g:
+                slope = (hi.g - lo.g) / width
+            widths.append(width)
+        stalled = len(widths) >= 3 and widths[-1] > 0.5 * widths[-3]
+        if stalled:
+            widths.clear()
+        if straddle and count == 0 and hi is not None:
+            s = s0 - tol / 3
+            continue
+        s = next_trial(lo, hi, slope, tol, stalled)
+        if lo is None and s > s0 + 12 or hi is None and s < s0 - 12:
+            break
+    return Bracket(lo, hi, slope, None)
+
+
+def predict_root(roots: Sequence[tuple[int, float]], n: int,
+                 fallback: float) -> float:
+    """
+    Predict log tf* at N = n from the roots of coarser levels.
+
+    The discrete optimum converges like ``tf*(N) = tf* + c N^-p``; with two
+    coarser roots that differ by at most ``ASYMPTOTIC_CHANGE`` this
+    extrapolates (in log tf) with p = ``CONVERGENCE_ORDER``.  The
+    prediction only places the first trials; the bracket is certified by
+    the evaluations.
+
+    Parameters
+    ----------
+    roots : sequence of (int, float)
+        (N, log tf*) of the levels done, coarsest first.
+    n : int
+        N of the next level.
+    fallback : float
+        Returned when there are no roots yet.
+
+    Returns
+    -------
+    float
+        The extrapolation; the last root when there is only one or the
+        last two are not yet in the asymptotic regime.
+
+    """
+    if not roots:
+        return fallback
+    (n1, r1), (n2, r2) = roots[-2] if len(roots) > 1 else roots[-1], \
+        roots[-1]
+    if n1 == n2 or abs(r1 - r2) > ASYMPTOTIC_CHANGE:
+        return r2
+    p = CONVERGENCE_ORDER
+    c = (r1 - r2) / (n1 ** -p - n2 ** -p)
+    return r2 + c * (n ** -p - n2 ** -p)
+
+
+def resolution_levels(intervals: int, omega: float, guess: float
+                      ) -> list[int]:
+    """
+    Return the resolutions of the search ladder, coarsest first.
+
+    The finest level is ``intervals``.  For ``intervals >= CLOSE_LEVEL``
+    the level below it is ``intervals // 3``: its root predicts the finest
+    one's within the tolerance, so the costly finest level needs only the
+    two evaluations that straddle the prediction.  Below that, each level
+    is the next finer one ``// LEVEL_RATIO``.  No level is below the
+    floor ``max(MIN_LEVEL, ceil(INTERVALS_PER_RADIAN omega guess))``
+    (except ``intervals`` itself).
+
+    Parameters
+    ----------
+    intervals : int
+        N of the design.
+    omega : float
+        Highest natural frequency of the plant (rad/s).
+    guess : float
+        Estimate of the final time (s), e.g. the rigid-body time.
+
+    Returns
+    -------
+    list of int
+
+    """
+    floor = max(MIN_LEVEL,
+                int(math.ceil(INTERVALS_PER_RADIAN * omega * guess)))
+    levels = [intervals]
+    if intervals >= CLOSE_LEVEL and intervals // 3 >= floor:
+        levels.insert(0, intervals // 3)
+    while levels[0] // LEVEL_RATIO >= floor:
+        levels.insert(0, levels[0] // LEVEL_RATIO)
+    return levels
+
+
+__all__ = ['Gamma', 'TrialPoint', 'Bracket', 'secant_root', 'next_trial',
+           'bracket', 'predict_root', 'resolution_levels']

@@ -1,0 +1,111 @@
+"""
+Child processes: nodes and tools started by the demo, benchmarks and tests.
+
+No rclpy here: a child inherits this process's environment, hence its
+``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import signal
+import subprocess
+import sys
+from typing import Sequence
+
+
+def start_module(module: str, args: Sequence[str], log: Path,
+                 capture_stdout: bool = False) -> subprocess.Popen:
+    """
+    Start ``python -m module args...`` as its own process.
+
+    Parameters
+    ----------
+    module : str
+        Module with a ``main``, e.g. ``shaper_ros.nodes.shaper_node``.
+    args : sequence of str
+        Its arguments.
+    log : Path
+        File for the process's stderr, and its stdout unless captured.
+    capture_stdout : bool
+        Give the process's stdout to the caller as a text pipe
+        (``proc.stdout``).
+
+    Returns
+    -------
+    subprocess.Popen
+        With ``log_path`` set.
+
+    """
+    with open(log, 'w') as handle:
+        proc = subprocess.Popen(
+            [sys.executable, '-m', module, *args],
+            stdout=subprocess.PIPE if capture_stdout else handle,
+            stderr=handle if capture_stdout else subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, text=capture_stdout)
+    proc.log_path = Path(log)
+    return proc
+
+
+def start_node(module: str, log: Path, *ros_args: str) -> subprocess.Popen:
+    """
+    Start a node (``python -m module --ros-args ...``) as its own process.
+
+    Parameters
+    ----------
+    module : str
+        Module with a ``main``, e.g. ``shaper_ros.nodes.shaper_node``.
+    log : Path
+        File for the process's stdout and stderr.
+    *ros_args : str
+        Arguments after ``--ros-args``.
+
+    Returns
+    -------
+    subprocess.Popen
+        With ``log_path`` set.
+
+    """
+    return start_module(module, ['--ros-args', *ros_args] if ros_args
+                        else [], log)
+
+
+def stop_process(proc: subprocess.Popen | None, sig: int = signal.SIGINT,
+                 timeout: float = 20.0, grace: float = 0.0) -> int | None:
+    """
+    Stop a child process: send ``sig``, kill it after ``timeout``.
+
+    SIGINT lets a node finish cleanly (the recorder finalizes its bag).
+
+    Parameters
+    ----------
+    proc : subprocess.Popen or None
+        The process (None: nothing to stop).
+    sig : int
+        The signal.
+    timeout : float
+        Seconds to wait after the signal before SIGKILL.
+    grace : float
+        Seconds to wait for the process to exit by itself before the
+        signal.
+
+    Returns
+    -------
+    int or None
+        Its exit code (None for no process).
+
+    """
+    if proc is None:
+        return None
+    if grace > 0:
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            pass
+    if proc.poll() is None:
+        try:
+            proc.send_signal(sig)
+            return proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait(timeout=10.0)

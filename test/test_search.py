@@ -1,0 +1,221 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+The final-time search numerics on synthetic gamma(tf), without HiGHS.
+
+gamma(tf) = (tf / t*)^p has its root at t* and a log gamma linear in
+log tf; the other synthetic gammas are smooth and monotone but not power
+laws.  The ladder levels are worked out by hand from the rule in
+resolution_levels' docstring; the prediction recovers tf* from roots
+that converge like tf*(N) = tf* + c N^-1.3.
+"""
+
+import math
+
+import pytest
+from shaper_ros.design.search import (Bracket, bracket, next_trial,
+                                      predict_root, resolution_levels,
+                                      secant_root, TrialPoint)
+
+
+def power_gamma(t_star, p, calls=None):
+    """Return gamma(tf) = (tf / t_star)^p as a search callable."""
+    def gamma(tf):
+        if calls is not None:
+            calls.append(tf)
+        value = (tf / t_star) ** p
+        return value, True, ('payload', tf)
+    return gamma
+
+
+def saturating_gamma(t_star):
+    """Return a smooth gamma that is not a power law: tanh-shaped in tf."""
+    scale = math.tanh(1.0)
+
+    def gamma(tf):
+        return math.tanh(tf / t_star) / scale, True, None
+    return gamma
+
+
+def assert_certified(result: Bracket, gamma, tol: float):
+    """Check the certified-bracket property of a bracket result."""
+    assert result.failure is None
+    lo, hi = result.lo, result.hi
+    assert lo is not None and hi is not None
+    assert gamma(math.exp(lo.s))[0] < 1.0
+    assert gamma(math.exp(hi.s))[0] >= 1.0
+    assert lo.gamma < 1.0 <= hi.gamma
+    assert 0.0 < hi.s - lo.s <= tol
+    assert lo.g == pytest.approx(math.log(lo.gamma), abs=1e-12)
+
+
+@pytest.mark.parametrize('t_star', [0.05, 1.0, 5.94, 300.0])
+@pytest.mark.parametrize('p', [0.5, 2.0, 5.0])
+@pytest.mark.parametrize('start_factor', [0.3, 1.5, 40.0])
+@pytest.mark.parametrize('tol', [2e-5, 1e-3])
+def test_bracket_on_power_law(t_star, p, start_factor, tol):
+    calls = []
+    gamma = power_gamma(t_star, p, calls)
+    result = bracket(gamma, math.log(start_factor * t_star), 2.0, tol)
+    evaluations = len(calls)
+    assert_certified(result, gamma, tol)
+    # the root lies inside the bracket (up to rounding of exp(log t*))
+    s_star = math.log(t_star)
+    assert result.lo.s - 1e-12 <= s_star <= result.hi.s + 1e-12
+    # a safeguarded secant on a linear log gamma needs few evaluations once
+    # both ends are known; from one end it steps along the given slope 2,
+    # which creeps up on a root of a flatter gamma (p < 2)
+    assert evaluations <= (12 if p >= 2.0 else 50)
+
+
+@pytest.mark.parametrize('t_star', [0.7, 6.6])
+@pytest.mark.parametrize('start_factor', [0.5, 2.0])
+def test_bracket_on_non_power_law(t_star, start_factor):
+    tol = 2e-5
+    gamma = saturating_gamma(t_star)
+    result = bracket(gamma, math.log(start_factor * t_star), 2.0, tol)
+    assert_certified(result, gamma, tol)
+    assert result.lo.s - 1e-12 <= math.log(t_star) <= result.hi.s + 1e-12
+
+
+def test_bracket_payload_is_kept():
+    gamma = power_gamma(2.0, 2.0)
+    result = bracket(gamma, math.log(3.0), 2.0, 1e-4)
+    assert result.hi.payload == ('payload', math.exp(result.hi.s))
+    assert result.lo.payload == ('payload', math.exp(result.lo.s))
+
+
+@pytest.mark.parametrize('offset_in_tol', [-0.3, 0.0, 0.25])
+def test_straddle_closes_in_two_evaluations(offset_in_tol):
+    # a prediction within tol/3 of the root: trials at s0 + tol/3 and
+    # s0 - tol/3 lie on either side of it, width 2 tol / 3
+    tol = 2e-5
+    t_star = 6.6
+    calls = []
+    gamma = power_gamma(t_star, 2.0, calls)
+    s0 = math.log(t_star) + offset_in_tol * tol
+    result = bracket(gamma, s0, 2.0, tol, straddle=True)
+    assert len(calls) == 2
+    assert_certified(result, gamma, tol)
+    assert result.hi.s - result.lo.s == pytest.approx(2 * tol / 3, rel=1e-9)
+
+
+def test_bracket_reports_failure():
+    def gamma(tf):
+        return float('nan'), tf < 2.0, 'solver trouble'
+    result = bracket(gamma, math.log(1.0), 2.0, 1e-4)
+    assert result.failure == 'solver trouble'
+
+
+@pytest.mark.parametrize('value, missing', [(0.5, 'hi'), (2.0, 'lo')])
+def test_bracket_without_crossing(value, missing):
+    # gamma never crosses 1: one end stays None, within max_evals
+    calls = []
+
+    def gamma(tf):
+        calls.append(tf)
+        return value, True, None
+    result = bracket(gamma, 0.0, 2.0, 1e-4)
+    assert result.failure is None
+    assert getattr(result, missing) is None
+    assert len(calls) <= 60
+
+
+def point(s, g):
+    """Return a trial point with gamma = e^g."""
+    return TrialPoint(s, g, math.exp(g), None)
+
+
+def test_secant_root_of_a_line():
+    # g = 3 (s - 0.2): the secant through any two points crosses at 0.2
+    lo, hi = point(0.1, 3 * (0.1 - 0.2)), point(0.5, 3 * (0.5 - 0.2))
+    assert secant_root(lo, hi) == pytest.approx(0.2, abs=1e-15)
+
+
+def test_next_trial_bisects_when_stalled():
+    lo, hi = point(0.0, -1.0), point(1.0, 0.5)
+    assert next_trial(lo, hi, 2.0, 1e-3, stalled=True) == 0.5
+    assert next_trial(lo, point(1.0, -1.0), 2.0, 1e-3, False) == 0.5
+
+
+def test_next_trial_stays_inside_the_bracket():
+    # secant root at 0.999, 0.1 % of the width from hi: clamped to 5 %
+    lo, hi = point(0.0, -0.999), point(1.0, 0.001)
+    assert next_trial(lo, hi, 1.0, 1e-4, False) == pytest.approx(0.95)
+
+
+@pytest.mark.parametrize('end', ['lo', 'hi'])
+def test_next_trial_from_one_end(end):
+    tol = 1e-3
+    # g = 2 (s - 0.3) with the right slope: aim tol/3 past the root
+    if end == 'lo':
+        s = next_trial(point(0.1, 2 * (0.1 - 0.3)), None, 2.0, tol, False)
+        assert s == pytest.approx(0.3 + tol / 3, abs=1e-15)
+    else:
+        s = next_trial(None, point(0.5, 2 * (0.5 - 0.3)), 2.0, tol, False)
+        assert s == pytest.approx(0.3 - tol / 3, abs=1e-15)
+    # steps are at most 1 in log tf
+    assert next_trial(point(0.0, -50.0), None, 2.0, tol, False) == 1.0
+    assert next_trial(None, point(0.0, 50.0), 2.0, tol, False) == -1.0
+
+
+# floor = max(24, ceil(1.5 omega guess)); with N >= 1000 and N // 3 >=
+# floor the level below N is N // 3; then // 6 while >= floor.
+@pytest.mark.parametrize('intervals, omega, guess, expected', [
+    # floor 24; 500 // 6 = 83; 83 // 6 = 13 < 24
+    (500, 2.0, 3.0, [83, 500]),
+    # floor 24; N / 3 = 400; 400 // 6 = 66; 66 // 6 = 11 < 24
+    (1200, 1.0, 4.0, [66, 400, 1200]),
+    # floor ceil(75) = 75; 2000 // 3 = 666; 666 // 6 = 111; 111 // 6 = 18
+    (2000, 10.0, 5.0, [111, 666, 2000]),
+    # floor 750: 1000 // 3 = 333 and 1000 // 6 = 166 are both below it
+    (1000, 100.0, 5.0, [1000]),
+    # floor 24: 999 is below the N / 3 rule; 999 // 6 = 166; 166 // 6 = 27;
+    # 27 // 6 = 4
+    (999, 1.0, 1.0, [27, 166, 999]),
+    # 144 // 6 = 24 reaches the floor 24 exactly; 24 // 6 = 4
+    (144, 1.0, 1.0, [24, 144]),
+    # floor ceil(1.5 * 2 * 10.1) = ceil(30.3) = 31: 186 // 6 = 31 is kept,
+    # 185 // 6 = 30 is not
+    (186, 2.0, 10.1, [31, 186]),
+    (185, 2.0, 10.1, [185]),
+    # N below the floor is still the (only) level
+    (10, 1.0, 1.0, [10]),
+])
+def test_resolution_levels(intervals, omega, guess, expected):
+    assert resolution_levels(intervals, omega, guess) == expected
+
+
+def converging_roots(r_inf, c, ns):
+    """Return (N, r(N)) with r(N) = r_inf + c N^-1.3."""
+    return [(n, r_inf + c * n ** -1.3) for n in ns]
+
+
+@pytest.mark.parametrize('r_inf', [math.log(5.94), math.log(6.61), 0.0])
+@pytest.mark.parametrize('c', [0.2, -0.2])
+@pytest.mark.parametrize('ns', [(66, 400), (200, 1200), (83, 500)])
+def test_predict_root_recovers_the_limit(r_inf, c, ns):
+    roots = converging_roots(r_inf, c, ns)
+    assert abs(roots[0][1] - roots[1][1]) <= 1e-3   # asymptotic regime
+    for n in (3 * ns[1], 10 * ns[1]):
+        assert predict_root(roots, n, 99.0) == pytest.approx(
+            r_inf + c * n ** -1.3, abs=1e-12)
+    # N -> infinity: the extrapolation gives r_inf itself
+    assert predict_root(roots, 10 ** 12, 99.0) == pytest.approx(r_inf,
+                                                                abs=1e-12)
+
+
+def test_predict_root_uses_the_last_two_roots():
+    roots = [(10, 5.0)] + converging_roots(1.0, 0.5, (200, 1200))
+    assert predict_root(roots, 3600, 99.0) == pytest.approx(
+        1.0 + 0.5 * 3600 ** -1.3, abs=1e-12)
+
+
+@pytest.mark.parametrize('roots, expected', [
+    ([], 7.5),                              # no root yet: the fallback
+    ([(100, 1.25)], 1.25),                  # one root: itself
+    ([(50, 1.0), (300, 1.01)], 1.01),       # not asymptotic: the last root
+])
+def test_predict_root_without_extrapolation(roots, expected):
+    assert predict_root(roots, 1000, 7.5) == expected
