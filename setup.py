@@ -15,6 +15,7 @@ setup(
          ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.*')),
     ],
     python_requires='>=3.10',
     # The ROS 2 wheels are not listed here: in a ROS workspace rclpy comes
@@ -25,7 +26,7 @@ setup(
                       'mcap', 'mcap-ros2-support', 'matplotlib'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest', 'rosbags',
+        'test': ['pytest', 'hypothesis', 'rosbags', 'hypothesis',
                  'ros-ament-flake8==0.17.3', 'ros-ament-pep257==0.17.3',
                  'pydocstyle', 'flake8-blind-except', 'flake8-builtins',
                  'flake8-class-newline', 'flake8-comprehensions',
@@ -48,6 +49,8 @@ setup(
             'shaper-demo = shaper_ros.cli.demo:main',
             'shaper-bench-timer = shaper_ros.bench.timer_bench:main',
             'shaper-bench-recorder = shaper_ros.bench.recorder_bench:main',
+            'shaper-bench-soak = shaper_ros.bench.soak_bench:main',
+            'shaper-bench-delivery = shaper_ros.bench.delivery_bench:main',
             'shaper-analyze = shaper_ros.cli.analyze:main',
             'shaper-replay = shaper_ros.cli.replay:main',
             'shaper_recorder = shaper_ros.nodes.recorder:main',

@@ -15,6 +15,7 @@ constraints:
     limit: 0.15            # normalizes F; minimax minimizes, not limits
 design:
   method: minimax
+  limits: samples          # the paper's convention: limits at the samples
   intervals: 500
   final_time: 6.60575      # N Ts of config/paper_robust.yaml at N = 500
   energy_tolerance: 0.03

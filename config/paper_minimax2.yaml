@@ -15,6 +15,7 @@ constraints:
     limit: 0.15            # normalizes F; minimax minimizes, not limits
 design:
   method: minimax
+  limits: samples          # the paper's convention: limits at the samples
   intervals: 500
   final_time: 7.92690      # 1.2 x N Ts of config/paper_robust.yaml
   energy_tolerance: 0.005

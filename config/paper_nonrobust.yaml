@@ -14,5 +14,6 @@ constraints:
     limit: 0.15
 design:
   method: time_optimal
+  limits: samples          # the paper's convention: limits at the samples
   intervals: 500
 uncertainty: {parameter: k1, low: 0.7, high: 1.3, samples: 5}

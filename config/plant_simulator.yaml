@@ -9,3 +9,4 @@
     output: [1.0, -1.0, 0.0, 0.0]      # published deflection x1 - x2
     publish_rate: 500.0
     command_timeout: 0.5
+    max_force: 1.0e+6                  # N; a larger |force| is rejected

@@ -17,6 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.task import Future
 
 
 @contextmanager
@@ -40,15 +41,21 @@ def spinning(*nodes: Node) -> Iterator[SingleThreadedExecutor]:
     executor = SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
+    # the spin ends when ``stop`` completes, before the executor is shut
+    # down: rclpy's shutdown destroys its guard condition without waiting
+    # for a spin in another thread, which then fails on it
+    stop = Future()
+    thread = threading.Thread(target=executor.spin_until_future_complete,
+                              args=(stop,), daemon=True)
     thread.start()
     try:
         yield executor
     finally:
+        stop.set_result(True)
+        thread.join(timeout=5.0)
         executor.shutdown(timeout_sec=5.0)
         for node in nodes:
             node.destroy_node()
-        thread.join(timeout=5.0)
 
 
 def wait_for(predicate: Callable[[], Any], timeout: float = 30.0,

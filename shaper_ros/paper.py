@@ -81,9 +81,15 @@ def paper_value(row: str, design: str) -> float:
 
 def benchmark_data(method: str = 'time_optimal', name: str | None = None,
                    **design: object) -> dict:
-    """Return the benchmark spec as plain data with design changes."""
+    """
+    Return the benchmark spec as plain data with design changes.
+
+    The limits hold at the samples, as in the paper (``design.limits:
+    samples``), unless ``limits`` says otherwise; BENCHMARK itself (the
+    shaper node's defaults) keeps the default continuous-time limits.
+    """
     data = copy.deepcopy(BENCHMARK)
-    data['design'].update({'method': method, **design})
+    data['design'].update({'method': method, 'limits': 'samples', **design})
     data['name'] = name or {'time_optimal': 'paper_nonrobust',
                             'robust': 'paper_robust',
                             'minimax': 'paper_minimax'}[method]

@@ -28,6 +28,31 @@ def wait_for(predicate, timeout: float = 30.0, period: float = 0.02,
         raise AssertionError(str(exc)) from None
 
 
+def shaper(pool=None, **params):
+    """Create a shaper node with parameter overrides (its own worker if no pool)."""
+    from rclpy.parameter import Parameter
+    from shaper_ros.nodes.shaper_node import ShaperNode
+    return ShaperNode(pool=pool, parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()])
+
+
+def simulator(**params):
+    """Create a plant simulator with parameter overrides."""
+    from rclpy.parameter import Parameter
+    from shaper_ros.nodes.plant_simulator import PlantSimulator
+    return PlantSimulator(parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()])
+
+
+def matched_publisher(node, msg_type, topic: str, depth: int = 100,
+                      subscribers: int = 1):
+    """Create a publisher and wait until ``subscribers`` have matched it."""
+    pub = node.create_publisher(msg_type, topic, depth)
+    wait_for(lambda: pub.get_subscription_count() >= subscribers, 10,
+             what=f'a subscriber of {topic}')
+    return pub
+
+
 class Probe(Node):
     """A test node: records topics (with message info) and calls services."""
 

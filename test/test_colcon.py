@@ -13,13 +13,13 @@ installed shaper_node and waits for its force topic.
 
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 
 from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
+from ros2_cli import copy_package
 from ros_helpers import Probe, wait_for
 from shaper_ros.client import spinning
 from shaper_ros.interface import LATCHED
@@ -34,10 +34,7 @@ EXECUTABLES = ('shaper_node', 'plant_simulator', 'shaper_recorder',
 def workspace(tmp_path_factory):
     """Build a copy of the package with colcon."""
     ws = tmp_path_factory.mktemp('ws')
-    shutil.copytree(ROOT, ws / 'src' / 'shaper_ros', ignore=(
-        shutil.ignore_patterns('.venv', 'build', 'install', 'log', '.git',
-                               '*.egg-info', '__pycache__', '.pytest_cache',
-                               'demo_output', 'reproduction', 'out')))
+    copy_package(ROOT, ws)
     colcon = Path(sys.executable).parent / 'colcon'
     env = dict(os.environ, PATH=f'{colcon.parent}:{os.environ["PATH"]}')
     proc = subprocess.run([str(colcon), 'build', '--base-paths', 'src'],

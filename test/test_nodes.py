@@ -21,16 +21,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
-from rclpy.parameter import Parameter
-from ros_helpers import Probe, wait_for
+from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
 from shaper_ros.client import spinning
-from shaper_ros.design import design_profile
+from shaper_ros.design import design_profile, spec_from_dict
 from shaper_ros.interface import (decode_json, decode_profile, decode_report,
                                   LATCHED)
-from shaper_ros.nodes.plant_simulator import PlantSimulator
-from shaper_ros.nodes.shaper_node import ShaperNode
 from shaper_ros.nodes.worker import make_pool
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
@@ -46,14 +43,8 @@ def pool():
 
 @pytest.fixture(scope='module')
 def benchmark():
-    """Design the nonrobust benchmark offline (the node's default)."""
-    return design_profile(paper.benchmark_spec())
-
-
-def shaper(pool, **params) -> ShaperNode:
-    """Create a shaper node with parameter overrides."""
-    overrides = [Parameter(k, value=v) for k, v in params.items()]
-    return ShaperNode(pool=pool, parameter_overrides=overrides)
+    """Design the node's default spec offline (paper.BENCHMARK as it is)."""
+    return design_profile(spec_from_dict(paper.BENCHMARK))
 
 
 def test_profile_and_report_are_latched(ros, pool, benchmark):
@@ -277,20 +268,12 @@ def test_start_and_stop(ros, pool):
         assert not node.running
 
 
-def simulator(**params) -> PlantSimulator:
-    """Create a plant simulator with parameter overrides."""
-    return PlantSimulator(parameter_overrides=[
-        Parameter(k, value=v) for k, v in params.items()])
-
-
 def test_simulator_rejects_non_finite_forces(ros):
     sim = simulator(publish_rate=200.0)
     probe = Probe('probe_nan')
     states = probe.record(JointState, '/joint_states')
-    pub = probe.create_publisher(Float64, '/force', 10)
     with spinning(sim, probe):
-        wait_for(lambda: pub.get_subscription_count() >= 1, 10,
-                 what='discovery')
+        pub = matched_publisher(probe, Float64, '/force', 10)
         for bad in (math.nan, math.inf, -math.inf):
             pub.publish(Float64(data=bad))
         wait_for(lambda: sim.rejected == 3, 5, what='rejections')
@@ -299,7 +282,7 @@ def test_simulator_rejects_non_finite_forces(ros):
         pub.publish(Float64(data=0.5))
         wait_for(lambda: sim.state()[2] == 0.5, 5, what='finite force')
         resp = probe.call(Trigger, '/plant_simulator/reset')
-        assert '3 non-finite force(s) rejected' in resp.message
+        assert '3 force(s) rejected (3 non-finite' in resp.message
         assert '1 force(s) integrated' in resp.message
         assert states
 
@@ -309,10 +292,8 @@ def test_simulator_command_timeout(ros):
     sim = simulator(publish_rate=200.0, command_timeout=timeout)
     probe = Probe('probe_timeout')
     states = probe.record(JointState, '/joint_states')
-    pub = probe.create_publisher(Float64, '/force', 10)
     with spinning(sim, probe):
-        wait_for(lambda: pub.get_subscription_count() >= 1, 10,
-                 what='discovery')
+        pub = matched_publisher(probe, Float64, '/force', 10)
         probe.call(Trigger, '/plant_simulator/reset')
         pub.publish(Float64(data=1.0))
         wait_for(lambda: sim.state()[2] == 1.0, 5, what='force applied')

@@ -131,13 +131,13 @@ CASES = [
      {'parameter': 'k1', 'low': 1.1, 'high': 1.3}, 'uncertainty',
      'a range containing the nominal k1 = 1'),
     ('samples 0', ('uncertainty', 'samples'), 0, 'uncertainty.samples',
-     'an integer >= 1'),
+     'an integer in 1..10000'),
     ('unknown uncertainty key', ('uncertainty', 'spread'), 0.1,
      'uncertainty', 'keys among parameter, low, high, samples'),
     # -- top level
     ('unknown top-level key', ('extra',), 1, 'spec', 'only the keys'),
     ('bad sweep points', ('evaluation',), {'sweep_points': 1},
-     'evaluation.sweep_points', 'an integer >= 2'),
+     'evaluation.sweep_points', 'an integer in 2..1001'),
 ]
 
 

@@ -1,123 +1,221 @@
 """
-shaper-bench: time the paper's designs against the paper's method.
+shaper-bench: time the paper's designs, check their accuracy, compare.
 
-For each N it runs, in this process, the project's design (sparse LP,
-gamma search on a resolution ladder with warm starts) and the baseline
-(condensed LP of Eqs. 9/12, bisection on tf; see
-``shaper_ros.bench.paper_method``), and prints wall times, their ratio, and the
-accuracy of the final time: against a converged search (tolerance 1e-9, a
-certified bracket) and against the baseline's bracket.
+For each design (nonrobust, robust, minimax with five samples) and each N
+it runs in this process:
+
+- the project's design as a user gets it (continuous-time limits,
+  certified), median wall and CPU time of ``--repeat`` runs;
+- the converged optimum it must be close to: the same design on the full
+  grid (one force value per sample, whatever N) with a search tolerance of
+  1e-9, where N <= ``--reference-max``;
+- where N <= ``--baseline-max``, the paper's method (condensed LP of Eqs.
+  9/12 with bisection; ``shaper_ros.bench.paper_method``) beside the
+  project's design in the paper's sample convention, whose converged
+  bracket must overlap the baseline's.
+
+It prints the figures, the cost per N against the previous size (1 =
+linear), the peak memory of the largest case, and the figures measured on
+this machine before issue 9 (from the README) as a reference.
 """
 
 import argparse
+import resource
 import statistics
 import sys
 import time
+import tracemalloc
 
 from . import paper_method
 from .. import paper
-from ..cli.output import dump_json, Progress
-from ..design import design_profile, parameter_samples
+from ..cli.output import dump_json, guarded, number_in, Progress
+from ..design import design_profile, grid, parameter_samples
 from ..design.lp import SolverOptions
+
+# Measured before issue 9 (README, "Benchmarks", and the issue's own
+# timings of the same code): seconds, samples convention; None: failed.
+PRE_ISSUE = {
+    ('nonrobust', 500): 0.12, ('robust', 500): 0.17, ('minimax', 500): 0.26,
+    ('nonrobust', 6000): 2.7, ('robust', 6000): None,
+    ('minimax', 6000): 17.5,
+}
+PRE_ISSUE_NOTE = ('before issue 9, samples convention: N = 500 0.12 / 0.17 '
+                  '/ 0.26 s (README: 0.17 / 0.30 / 0.45 s on a busier '
+                  'run); N = 6000 nonrobust 2.7 s, minimax 17.5 s, robust '
+                  'failed (interior point time limit, 120 s)')
+# Targets of issue 9 on a 2-core machine (s).
+TARGETS = {('nonrobust', 500): 0.06, ('robust', 500): 0.1,
+           ('minimax', 500): 0.15, ('nonrobust', 6000): 0.5,
+           ('robust', 6000): 1.5, ('minimax', 6000): 2.0}
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser."""
     p = argparse.ArgumentParser(
         prog='shaper-bench',
-        description="Benchmark the paper's designs against the condensed "
-                    "LP with bisection (the paper's method).")
-    p.add_argument('--sizes', type=int, nargs='+',
-                   default=[250, 500, 1000, 2000], help='values of N')
+        description="Benchmark the paper's designs: time, accuracy against "
+                    "the converged optimum, and the paper's method.")
+    p.add_argument('--sizes', type=number_in(int, 10, 200000), nargs='+',
+                   default=[500, 2000, 6000, 20000], help='values of N')
     p.add_argument('--designs', nargs='+',
                    default=['nonrobust', 'robust', 'minimax'],
                    choices=['nonrobust', 'robust', 'minimax'])
-    p.add_argument('--repeat', type=int, default=3,
+    p.add_argument('--repeat', type=number_in(int, 1, 1000), default=3,
                    help='runs of the project design per case (median)')
-    p.add_argument('--baseline-max', type=int, default=1000,
+    p.add_argument('--baseline-max', type=number_in(int, 0, 200000),
+                   default=1000,
                    help='largest N for the baseline (dense rows grow as '
                         'N^2; default 1000)')
+    p.add_argument('--reference-max', type=number_in(int, 0, 200000),
+                   default=6000,
+                   help='largest N of the converged reference on the full '
+                        'grid (default 6000)')
+    p.add_argument('--no-memory', action='store_true',
+                   help='skip the peak-memory run of the largest N')
     p.add_argument('--json', action='store_true',
                    help='print the figures as one JSON object')
     p.add_argument('--quiet', action='store_true')
     return p
 
 
-def _spec(name: str, N: int, tf_robust: float | None):
+def _spec(name: str, N: int, tf_robust: float | None, limits: str,
+          **design):
     if name == 'nonrobust':
-        return paper.benchmark_spec(intervals=N)
+        return paper.benchmark_spec(intervals=N, limits=limits, **design)
     if name == 'robust':
-        return paper.benchmark_spec('robust', intervals=N)
-    return paper.benchmark_spec('minimax', intervals=N,
-                                final_time=tf_robust, **paper.MINIMAX1)
+        return paper.benchmark_spec('robust', intervals=N, limits=limits,
+                                    **design)
+    return paper.benchmark_spec('minimax', intervals=N, limits=limits,
+                                final_time=tf_robust or 6.60575,
+                                **paper.MINIMAX1, **design)
 
 
-def run_case(name: str, N: int, args, say, tf_robust: float) -> dict:
-    """Time one design at one N (project, converged, baseline)."""
-    spec = _spec(name, N, tf_robust)
-    times, result = [], None
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
+def _timed(spec, repeat: int):
+    walls, cpus, result = [], [], None
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
         result = design_profile(spec)
-        times.append(time.perf_counter() - t0)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return result, statistics.median(walls), statistics.median(cpus)
+
+
+def _value(result, name: str) -> float:
+    return result.objective if name == 'minimax' else result.final_time
+
+
+def run_case(name: str, N: int, args, say, tf_robust: float | None) -> dict:
+    """Time one design at one N; its reference and the baseline."""
+    say(f'{name} N = {N}: project')
+    spec = _spec(name, N, tf_robust, 'continuous')
+    result, wall, cpu = _timed(spec, args.repeat)
     row = {'design': name, 'N': N, 'status': result.status,
-           'project_seconds': statistics.median(times),
-           'project_lp_solves': result.lp_solves}
+           'project_seconds': wall, 'project_cpu_seconds': cpu,
+           'project_lp_solves': result.lp_solves,
+           'force_values': result.extra.get('force_values'),
+           'value': _value(result, name)}
     if name == 'minimax':
         row['objective'] = result.objective
+        row['objective_samples'] = result.extra.get('objective_samples')
     else:
         row['final_time'] = result.final_time
-        tight = design_profile(spec.with_design(time_tolerance=1e-9))
-        row['converged_bracket'] = list(tight.bracket)
-        row['tf_rel_error'] = result.final_time / tight.final_time - 1.0
+        row['final_time_samples'] = result.extra.get('final_time_samples')
+    if N <= args.reference_max:
+        say(f'{name} N = {N}: converged reference on the full grid')
+        tight = spec if name == 'minimax' else \
+            spec.with_design(time_tolerance=1e-9)
+        level = grid.EXACT_LEVEL
+        grid.EXACT_LEVEL = 10 ** 9        # one force value per sample
+        try:
+            ref = design_profile(tight)
+        finally:
+            grid.EXACT_LEVEL = level
+        row['converged'] = _value(ref, name)
+        row['rel_error'] = row['value'] / row['converged'] - 1.0
+        if name != 'minimax':
+            row['converged_final_time_bracket'] = list(ref.bracket)
+            row['tf_rel_error'] = row['rel_error']
     if N <= args.baseline_max:
-        say(f'{name} N = {N}: baseline')
-        sens = ['k1'] if name == 'robust' else []
-        if name == 'minimax':
-            b = paper_method.minimax(spec, parameter_samples(spec),
-                                     SolverOptions(algorithm='simplex'))
-            row['baseline_objective'] = b.objective
-            if result.objective and b.objective == b.objective:
-                row['objective_rel_diff'] = result.objective / \
-                    b.objective - 1.0
-        else:
-            b = paper_method.time_optimal(spec, sens)
-            row['baseline_final_time'] = b.final_time
-            row['baseline_bracket'] = list(b.bracket)
-            row['baseline_lp_solves'] = b.lp_solves
-        row['baseline_status'] = b.status
-        row['baseline_seconds'] = b.seconds
-        row['speedup'] = b.seconds / row['project_seconds']
+        _baseline(row, name, N, args, say, tf_robust)
     return row
 
 
+def _baseline(row: dict, name: str, N: int, args, say,
+              tf_robust: float | None) -> None:
+    """Run the paper's method beside the project's sample convention."""
+    say(f'{name} N = {N}: sample convention and baseline')
+    spec = _spec(name, N, tf_robust, 'samples')
+    result, wall, _ = _timed(spec, args.repeat)
+    row['samples_seconds'] = wall
+    if name == 'minimax':
+        row['objective_samples'] = result.objective
+        b = paper_method.minimax(spec, parameter_samples(spec),
+                                 SolverOptions(algorithm='simplex'))
+        row['baseline_objective'] = b.objective
+        if result.objective and b.objective == b.objective:
+            row['objective_rel_diff'] = result.objective / b.objective - 1.0
+    else:
+        tight = design_profile(spec.with_design(time_tolerance=1e-9))
+        row['converged_bracket'] = list(tight.bracket)
+        b = paper_method.time_optimal(
+            spec, ['k1'] if name == 'robust' else [])
+        row['baseline_final_time'] = b.final_time
+        row['baseline_bracket'] = list(b.bracket)
+        row['baseline_lp_solves'] = b.lp_solves
+    row['baseline_status'] = b.status
+    row['baseline_seconds'] = b.seconds
+    row['speedup'] = b.seconds / row['samples_seconds']
+
+
+def peak_memory(name: str, N: int, tf_robust: float | None) -> dict:
+    """Peak Python memory (tracemalloc, MB) of one design, and the RSS."""
+    spec = _spec(name, N, tf_robust, 'continuous')
+    tracemalloc.start()
+    try:
+        design_profile(spec)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return {'design': name, 'N': N, 'python_peak_mb': peak / 2 ** 20,
+            'process_peak_rss_mb': rss}
+
+
+def _cell(value, width: int, spec: str) -> str:
+    return f'{value:{width}{spec}}' if value is not None else ' ' * width
+
+
 def _format(rows: list[dict]) -> str:
-    lines = [f"{'design':<10} {'N':>5} {'project s':>10} {'LPs':>4} "
-             f"{'baseline s':>11} {'LPs':>4} {'speedup':>8} "
-             f"{'tf or F':>10} {'tf err':>9} {'cost/N ratio':>12}"]
+    lines = [f"{'design':<10} {'N':>6} {'wall s':>8} {'cpu s':>7} "
+             f"{'target':>7} {'before':>7} {'LPs':>4} {'value':>11} "
+             f"{'rel err':>9} {'samples':>11} {'base s':>8} "
+             f"{'speedup':>8} {'cost/N':>7}"]
     prev: dict = {}
     for r in rows:
-        base = (f"{r['baseline_seconds']:11.3f} "
-                f"{r.get('baseline_lp_solves', 1):4d} "
-                f"{r['speedup']:8.1f}") if 'baseline_seconds' in r else \
-            f"{'skipped':>11} {'':>4} {'':>8}"
-        value = r.get('final_time', r.get('objective'))
-        err = f"{r['tf_rel_error']:9.1e}" if 'tf_rel_error' in r else \
-            f"{'':>9}"
-        growth = ''
+        key = (r['design'], r['N'])
+        target = _cell(TARGETS.get(key), 7, '.2f')
+        before = _cell(PRE_ISSUE.get(key), 7, '.2f') if key not in \
+            PRE_ISSUE or PRE_ISSUE[key] is not None else f"{'failed':>7}"
+        err = _cell(r.get('rel_error'), 9, '.1e')
+        samples = _cell(r.get('final_time_samples',
+                              r.get('objective_samples')), 11, '.7f')
+        base = _cell(r.get('baseline_seconds'), 8, '.3f') + ' ' + \
+            _cell(r.get('speedup'), 8, '.1f')
+        growth = None
         p = prev.get(r['design'])
         if p is not None:
-            ratio = (r['project_seconds'] / p['project_seconds']) / (
-                r['N'] / p['N'])
-            growth = f'{ratio:12.2f}'
+            growth = (r['project_cpu_seconds'] / p['project_cpu_seconds']) \
+                / (r['N'] / p['N'])
         prev[r['design']] = r
-        lines.append(f"{r['design']:<10} {r['N']:5d} "
-                     f"{r['project_seconds']:10.3f} "
-                     f"{r['project_lp_solves']:4d} {base} {value:10.6f} "
-                     f'{err} {growth:>12}')
+        lines.append(f"{r['design']:<10} {r['N']:6d} "
+                     f"{r['project_seconds']:8.3f} "
+                     f"{r['project_cpu_seconds']:7.3f} {target} {before} "
+                     f"{r['project_lp_solves']:4d} {r['value']:11.7f} {err} "
+                     f"{samples} {base} {_cell(growth, 7, '.2f')}")
     return '\n'.join(lines)
 
 
+@guarded
 def main(argv=None) -> int:
     """Run shaper-bench."""
     args = build_parser().parse_args(argv)
@@ -129,14 +227,30 @@ def main(argv=None) -> int:
         tf_robust = design_profile(paper.benchmark_spec('robust')).final_time
     for name in args.designs:
         for N in args.sizes:
-            say(f'{name} N = {N}: project')
             rows.append(run_case(name, N, args, say, tf_robust))
+    memory = []
+    if not args.no_memory:
+        for name in args.designs:
+            say(f'{name} N = {max(args.sizes)}: peak memory')
+            memory.append(peak_memory(name, max(args.sizes), tf_robust))
     if args.json:
-        dump_json({'rows': rows})
-    else:
-        print(_format(rows))
-        print('\ntf err: (project tf) / (converged tf, tolerance 1e-9) - 1;'
-              ' cost/N ratio: (t_N / t_prev) / (N / N_prev), 1 = linear.')
+        dump_json({'rows': rows, 'memory': memory,
+                   'pre_issue': PRE_ISSUE_NOTE})
+        return 0
+    print(_format(rows))
+    print('\nwall/cpu s: median of the project design (continuous-time '
+          'limits, certified); target: issue 9 on 2 cores; before: '
+          f'{PRE_ISSUE_NOTE}.')
+    print('value: tf (s) or minimax F; rel err: against the converged '
+          'optimum (full grid, search to 1e-9); samples: the same in the '
+          "paper's sample convention; base s: the paper's method (condensed "
+          'LP, bisection), speedup against the project in the sample '
+          'convention; cost/N: (cpu_N / cpu_prev) / (N / N_prev), 1 = '
+          'linear.')
+    for m in memory:
+        print(f"peak memory {m['design']} N = {m['N']}: "
+              f"{m['python_peak_mb']:.0f} MB of Python objects (tracemalloc)"
+              f", process peak RSS {m['process_peak_rss_mb']:.0f} MB")
     return 0
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from .recorder_publisher import (ACK_TIMEOUT, arguments, Events, joint_state,
                                  MATCH_TIMEOUT, SETTLE_SECONDS, stamp_ns,
                                  stamp_struct, TOPIC, TYPE_NAME)
-from ..cli.output import dump_json, fail, Progress
+from ..cli.output import dump_json, fail, guarded, Progress
 from ..processes import start_module, start_node, stop_process
 from ..recording import bag_files, BagWriter, mcap_is_complete, qos_to_dict, read_bag
 
@@ -401,6 +401,7 @@ def _print_table(rows: list[dict]) -> None:
           'baseline: the same payloads written by BagWriter in this process.')
 
 
+@guarded
 def main(argv: list[str] | None = None) -> int:
     """
     Run shaper-bench-recorder.

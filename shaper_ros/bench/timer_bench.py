@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from .. import paper
-from ..cli.output import dump_json, Progress
+from ..cli.output import dump_json, guarded, number_in, Progress
 from ..design import design_profile
 from ..processes import start_node, stop_process
 
@@ -33,11 +33,14 @@ def build_parser() -> argparse.ArgumentParser:
         prog='shaper-bench-timer',
         description="Period error of the shaper node's force topic, idle "
                     'and during minimax redesigns.')
-    p.add_argument('--rates', type=float, nargs='+', default=[100.0, 1000.0],
+    p.add_argument('--rates', type=number_in(float, 1.0, 10000.0),
+                   nargs='+', default=[100.0, 1000.0],
                    help='publishing rates (Hz)')
-    p.add_argument('--seconds', type=float, default=10.0,
+    p.add_argument('--seconds', type=number_in(float, 0.1, 86400.0),
+                   default=10.0,
                    help='recording time per case (s)')
-    p.add_argument('--intervals', type=int, default=1000,
+    p.add_argument('--intervals', type=number_in(int, 10, 200000),
+                   default=1000,
                    help='N of the minimax redesigns (default 1000: about a '
                         'second of solver work each)')
     p.add_argument('--json', action='store_true')
@@ -149,6 +152,7 @@ def _measure(rate: float, case: str, seconds: float, say, lock,
     return row
 
 
+@guarded
 def main(argv=None) -> int:
     """Run shaper-bench-timer."""
     args = build_parser().parse_args(argv)

@@ -4,15 +4,20 @@ shaper-analyze: figures of a recorded run beside their predictions.
 ``shaper-analyze BAG [--json] [--plot DIR]`` decodes a bag written by
 ``shaper_recorder`` (no ROS needed), finds the maneuvers, and prints for
 each one the measured final time, max output, residual energy and settling
-time beside the design module's prediction on the simulated plant.
+time beside the design module's prediction on the simulated plant, then a
+``note:`` line for everything left out (where a damaged or cut bag stopped
+being read, messages skipped per topic and why).  Exit status: 0 analyzed,
+1 no maneuver could be analyzed or the file is not a readable bag, 2 bad
+usage (no bag at that path).
 """
 
 import argparse
 import sys
 
-from .output import dump_json, fail
+from .output import dump_json, fail, guarded, output_directory
 from ..analysis import analyze, table
 from ..plots import plot_analysis
+from ..recording import BagNotFoundError, BagReadError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,13 +33,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+@guarded
 def main(argv=None) -> int:
     """Run shaper-analyze."""
     args = build_parser().parse_args(argv)
+    if args.plot:
+        output_directory(args.plot, '--plot')
     try:
         result = analyze(args.bag)
-    except (OSError, ValueError) as exc:
-        return fail(f'{args.bag}: {exc}')
+    except BagNotFoundError as exc:         # no bag there: the argument is wrong
+        return fail(str(exc), 2)
+    except BagReadError as exc:             # not MCAP, not readable
+        return fail(str(exc), 1)
     files = plot_analysis(result, args.plot) if args.plot else []
     if args.json:
         dump_json({**result.to_dict(), 'plots': files})

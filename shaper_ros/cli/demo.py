@@ -18,7 +18,8 @@ import sys
 import threading
 import time
 
-from .output import dump_json, fail, Progress
+from .output import (dump_json, fail, guarded, number_in, output_directory,
+                     Progress)
 from .. import interface, paper
 from ..client import call, set_parameters, spinning, wait_for
 from ..interface import (absolute, decode_json, decode_report, DESIGN_REPORT,
@@ -45,9 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
                     'record, analyze.')
     p.add_argument('--out', default='demo_output',
                    help='output directory (bag, plots, logs, analysis)')
-    p.add_argument('--rate', type=float, default=500.0,
+    p.add_argument('--rate', type=number_in(float, 1.0, 10000.0),
+                   default=500.0,
                    help='publishing rate of force and states (Hz)')
-    p.add_argument('--settle', type=float, default=1.0,
+    p.add_argument('--settle', type=number_in(float, 0.0, 3600.0),
+                   default=1.0,
                    help='seconds recorded after each maneuver')
     p.add_argument('--json', action='store_true',
                    help='print the analysis as one JSON object')
@@ -169,14 +172,14 @@ def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
     return bag
 
 
+@guarded
 def main(argv=None) -> int:
     """Run the demo."""
     args = build_parser().parse_args(argv)
     say = Progress(quiet=args.quiet)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(120, 230)))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(args.out)
     t0 = time.monotonic()
     try:
         bag = run_pipeline(out, args.rate, args.settle, say)

@@ -15,7 +15,8 @@ import sys
 
 import numpy as np
 
-from .output import dump_json, fail, Progress
+from .output import (dump_json, fail, guarded, number_in, output_directory,
+                     Progress)
 from .. import paper
 from ..design import design_profile, sweep
 from ..design.plain_data import plain
@@ -35,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='output directory (default: ./reproduction)')
     p.add_argument('--json', action='store_true',
                    help='print the reproduction as one JSON object')
-    p.add_argument('--intervals', type=int, default=500,
+    p.add_argument('--intervals', type=number_in(int, 10, 200000),
+                   default=500,
                    help='ZOH intervals N (default 500, as the paper)')
     p.add_argument('--no-plots', action='store_true',
                    help='skip the figures')
@@ -235,12 +237,12 @@ def make_figures(results: dict, sweeps: dict, raw_sweep, out: Path) -> list:
     return [str(f) for f in files]
 
 
+@guarded
 def main(argv=None) -> int:
     """Run shaper-reproduce."""
     args = build_parser().parse_args(argv)
     say = Progress(quiet=args.quiet)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(args.out)
     results = run_designs(args.intervals, say)
     failed = [k for k in paper.DESIGNS if k not in results
               or not results[k].ok]

@@ -12,8 +12,8 @@ import argparse
 from pathlib import Path
 import sys
 
-from .output import dump_json, fail, Progress
-from ..design import design_profile, load_spec, SpecError
+from .output import dump_json, guarded, output_directory, Progress
+from ..design import design_profile, load_spec
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,22 +51,27 @@ def write_outputs(result, out: Path) -> dict:
     return files
 
 
+@guarded
 def main(argv=None) -> int:
-    """Run shaper-design."""
+    """
+    Run shaper-design.
+
+    Exit 0 designed, 1 not designed or a run-time failure, 2 a bad spec or
+    bad arguments (one line on stderr, never a traceback).
+    """
     args = build_parser().parse_args(argv)
     say = Progress(quiet=args.quiet)
-    try:
-        spec = load_spec(args.spec)
-    except SpecError as exc:
-        return fail(str(exc))
-    say(f'{spec.name}: {spec.design.method} design, N = '
-        f'{spec.design.intervals}')
+    spec = load_spec(args.spec)
+    name = spec.name
+    out = output_directory(args.out, files=(
+        f'{name}.csv', f'{name}_lp.csv', f'{name}_report.yaml',
+        f'{name}.png'))
+    say(f'{name}: {spec.design.method} design, N = {spec.design.intervals}')
     result = design_profile(spec, progress=say)
-    out = Path(args.out)
     files = write_outputs(result, out)
     if args.plot and result.ok:
         from ..plots import plot_design
-        files['plot'] = str(plot_design(result, out / f'{spec.name}.png'))
+        files['plot'] = str(plot_design(result, out / f'{name}.png'))
     say(f'{result.status}: {result.message}')
     for key, path in files.items():
         say(f'wrote {key}: {path}')

@@ -11,11 +11,13 @@ The workflow is validate, build, solve, wrap::
 Nothing under this package imports ROS.
 """
 
+from .continuous import output_bounds, OutputBounds, trajectory_bounds
 from .designer import design_profile
 from .errors import SpecError
 from .evaluate import evaluate, Evaluation, simulate, Sweep, sweep, Trajectory
 from .force_profile import Profile
 from .formulation import DesignLP, minimax_lp, reach_lp
+from .grid import Grid
 from .lp import LinearProgram, LPSolution, solve_lp, SolverOptions
 from .minimax import parameter_samples
 from .plain_data import plain
@@ -32,5 +34,6 @@ __all__ = [
     'LPSolution', 'SolverOptions', 'solve_lp', 'Modes', 'Parameter', 'Plant',
     'Dechattered', 'dechatter', 'holding_gain', 'Profile', 'DesignOptions',
     'DesignSpec', 'Move', 'OutputLimit', 'Uncertainty', 'load_spec',
-    'spec_from_dict', 'plain', 'rigid_body_time',
+    'spec_from_dict', 'plain', 'rigid_body_time', 'Grid', 'output_bounds',
+    'OutputBounds', 'trajectory_bounds',
 ]

@@ -15,16 +15,25 @@ from __future__ import annotations
 from typing import Mapping, Sequence
 
 import numpy as np
+import scipy.linalg
 
+from .blocks import block_model
+from .continuous import output_bounds
 from .discrete import sensitivity_system, simulate_samples, zoh
+from .evaluate import profile_states
 from .force_profile import Profile
-from .formulation import block_model
 from .plant import rigid_body_time
 from .postprocess import Dechattered
 from .spec import DesignSpec
 
 # Verification of answers by exact simulation, relative to the move / limit.
 VERIFY_TOL = 1e-5
+# Continuous-time limits are certified to this fraction of their bound.
+CERTIFY_TOL = 1e-6
+# Most radians the fastest mode may turn through during the move, and the
+# multiple of the rigid-body time taken as the move's length for it.
+MAX_PHASE = 1e8
+_FIRST_FACTOR = 1.5
 
 
 def limits_at_rest(spec: DesignSpec) -> str:
@@ -47,28 +56,108 @@ def unreachable(spec: DesignSpec) -> str:
     """
     Return a message if no force profile can reach the target, else ''.
 
-    The target must lie in the reachable subspace of the plant: the range of
-    ``[G^(N-1) H ... H]`` for a few intervals (any N >= 2n intervals of a
-    controllable sampling span it), taken in the LP's scaled coordinates.
+    Rest positions satisfy K q = 0, so a move displaces only the rigid-body
+    modes; the flexible modes start and end at rest, which the input can
+    always manage (a mode it does not drive stays at rest).  When the
+    rigid modes are undamped and decoupled (C annihilates them, as with
+    dampers between masses), they are double integrators of one input:
+    ``eta_r'' = b_r u``, so the modal move must be parallel to the modal
+    input gains ``b_r``.  Otherwise a Popov-Belevitch-Hautus test on the
+    modal state space decides: the move must have no component along a
+    left eigenvector the input does not reach.  Both tests compare
+    mass-normalized modal quantities, so no unit and no ratio of time
+    scales enters them (the Krylov test it replaces lost controllable
+    modes when tf was short against the plant's periods).
     """
-    tf = rigid_body_time(spec)
-    model = block_model(spec, None, tf)
-    steps = 4 * model.r
-    G, H = zoh(model.A, model.B, tf / steps)
-    cols = np.empty((model.r, steps))
-    v = H.copy()
-    for j in range(steps):
-        cols[:, j] = v
-        v = G @ v
-    U, s, _ = np.linalg.svd(cols, full_matrices=False)
-    basis = U[:, s > 1e-9 * s[0]] if s.size and s[0] > 0 else U[:, :0]
-    target = model.target
-    miss = target - basis @ (basis.T @ target)
-    if np.abs(miss).max() > 1e-6 * max(np.abs(target).max(), 1e-300):
+    plant = spec.plant
+    modes = plant.modes()
+    V = modes.shapes
+    disp = spec.move.end - spec.move.start
+    eta = V.T @ plant.mass @ disp            # modal move, sqrt(kg) m
+    b = V.T @ plant.forcing                  # modal input gain, 1/sqrt(kg)
+    _, C, _ = plant.matrices()
+    rigid = modes.rigid
+    scale_c = max(np.abs(C).max(initial=0.0), 1e-300)
+    decoupled = not np.any(C) or np.abs(C @ V[:, rigid]).max(
+        initial=0.0) <= 1e-12 * scale_c * np.abs(V[:, rigid]).max(
+            initial=1.0)
+    size = float(np.abs(eta).max())
+    if decoupled:
+        er, br = eta[rigid], b[rigid]
+        nb = float(np.linalg.norm(br))
+        if nb <= 1e-12 * max(float(np.abs(b).max()), 1e-300):
+            miss = float(np.abs(er).max(initial=0.0)) / size
+        else:
+            miss = float(np.abs(er - (er @ br) / nb ** 2 * br).max()) / size
+    else:
+        miss = _pbh_miss(spec)
+    if miss > 1e-9:
         return ('infeasible: the force cannot reach the target rest state '
                 f'{spec.move.end.tolist()} from {spec.move.start.tolist()} '
                 '(part of the move is not controllable from the input, '
                 'e.g. a mass not connected to the one driven)')
+    return ''
+
+
+def _pbh_miss(spec: DesignSpec) -> float:
+    """
+    Return the move's largest unreachable component.
+
+    Its component along a left eigenvector the input does not reach,
+    relative to the move (scaled modal coordinates).
+    """
+    model = block_model(spec, None, rigid_body_time(spec))
+    A, B, target = model.A, model.B, model.target
+    lam, W, _ = scipy.linalg.eig(A, left=True, right=True)
+    scale = max(float(np.abs(lam).max()), 1e-300)
+    nb = float(np.linalg.norm(B)) or 1.0
+    nt = float(np.linalg.norm(target)) or 1.0
+    worst = 0.0
+    done = np.zeros(lam.size, bool)
+    for i in range(lam.size):
+        if done[i]:
+            continue
+        near = np.abs(lam - lam[i]) <= 1e-8 * scale
+        done |= near
+        # left null space of A - lambda I (covers repeated eigenvalues)
+        M = (A - lam[i] * np.eye(A.shape[0])).conj().T
+        u, sv, vh = np.linalg.svd(M)
+        left = vh[sv <= 1e-8 * max(sv.max(), scale)].conj()
+        if not left.size:
+            left = W[:, near].conj().T
+        gains = left @ B / nb
+        proj = left @ target / nt
+        # combinations of the eigenvectors the input does not reach
+        if left.shape[0] == 1:
+            if abs(gains[0]) <= 1e-9:
+                worst = max(worst, abs(proj[0]))
+            continue
+        _, gs, gv = np.linalg.svd(gains[None, :])
+        blind = gv[1:] if abs(gs[0]) > 1e-9 else gv
+        if blind.size:
+            worst = max(worst, float(np.abs(blind.conj() @ proj).max()))
+    return worst
+
+
+def beyond_precision(spec: DesignSpec) -> str:
+    """
+    Return a message if the move turns the fastest mode too far, else ''.
+
+    Over the move the fastest mode turns through ``omega_max tf`` radians;
+    the exact ZOH and the simulations carry a phase error of about 1e-16
+    of that, which must stay well below the 1e-6 the limits are certified
+    to.  Past MAX_PHASE radians (e.g. a force limit so small that the move
+    lasts 1e8 periods) no design can be certified in double precision.
+    """
+    omega = float(spec.plant.modes().frequencies.max())
+    tf = float(spec.design.final_time or 0.0) or \
+        _FIRST_FACTOR * rigid_body_time(spec)
+    if not np.isfinite(tf) or omega * tf > MAX_PHASE:
+        return (f'the move lasts about {tf:.3g} s, '
+                f'{omega * tf / (2 * np.pi):.3g} periods of the fastest mode '
+                f'({omega:.3g} rad/s): beyond {MAX_PHASE:.0e} radians the '
+                'phase of the exact solution is lost to rounding (a larger '
+                'input_limit or a shorter move brings it back)')
     return ''
 
 
@@ -157,9 +246,7 @@ def verify_minimax(spec: DesignSpec, profile: Profile,
     errors = []
     x0 = spec.move.state('start')
     for values in samples:
-        A, B = plant.state_space(values)
-        G, H = zoh(A, B, profile.sample_time)
-        X = simulate_samples(G, H, profile.values, x0)
+        X = profile_states(plant, profile, values, x0)
         for c in spec.constraints:
             y = X @ c.row
             lo, up = (-F * c.bound, F * c.bound) if c.objective \
@@ -184,6 +271,65 @@ def verify_minimax(spec: DesignSpec, profile: Profile,
     return '; '.join(errors)
 
 
+def certify_limits(spec: DesignSpec, profile: Profile,
+                   samples: Sequence[Mapping[str, float] | None] = (None,),
+                   levels: Mapping[str, tuple[float, float]] | None = None
+                   ) -> str:
+    """
+    Check the output limits at every time in [0, tf], exactly.
+
+    The profile is simulated on each plant and every output bounded on
+    every interval by :func:`~shaper_ros.design.continuous.output_bounds`
+    (a rigorous upper bound of the continuous-time extreme).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The design's spec (plant, move, constraints).
+    profile : Profile
+        The profile to check.
+    samples : sequence of mapping or None
+        Parameter values of the plants (None: nominal).
+    levels : mapping of str to (lower, upper), optional
+        Levels in place of a constraint's limits (minimax: +-F bound).
+
+    Returns
+    -------
+    str
+        Each limit exceeded by more than CERTIFY_TOL of its bound, with
+        where; '' if none.
+
+    """
+    if not spec.constraints:
+        return ''
+    rows = np.array([c.row for c in spec.constraints])
+    bounds = np.array([c.bound for c in spec.constraints])
+    x0 = spec.move.state('start')
+    errors = []
+    for values in samples:
+        A, B = spec.plant.state_space(values)
+        X = profile_states(spec.plant, profile, values, x0)
+        lv = np.array([(levels or {}).get(c.name, (c.lower, c.upper))
+                       for c in spec.constraints])
+        ob = output_bounds(A, B, rows, X, profile.values,
+                           profile.sample_time, 1e-2 * CERTIFY_TOL * bounds,
+                           above=lv[:, 1] + CERTIFY_TOL * bounds,
+                           below=lv[:, 0] - CERTIFY_TOL * bounds)
+        for i, c in enumerate(spec.constraints):
+            lo, up = lv[i]
+            over_up = ob.upper[:, i] - up
+            over_lo = lo - ob.lower[:, i]
+            k = int(np.argmax(np.maximum(over_up, over_lo)))
+            over = max(over_up[k], over_lo[k])
+            if over > CERTIFY_TOL * c.bound:
+                where = '' if values is None else f' at {dict(values)}'
+                errors.append(f'{c.name} exceeds its limit by {over:.3g} '
+                              f'({over / c.bound:.2e} of it) near t = '
+                              f'{k * profile.sample_time:.6g} s in '
+                              f'continuous time{where}')
+    return '; '.join(errors)
+
+
 def postprocess_refusal(spec: DesignSpec, dech: Dechattered) -> str:
     """
     Return why a post-processed profile must not replace the LP's, or ''.
@@ -203,5 +349,7 @@ def postprocess_refusal(spec: DesignSpec, dech: Dechattered) -> str:
     return '; '.join(reasons)
 
 
-__all__ = ['VERIFY_TOL', 'limits_at_rest', 'unreachable', 'verify_reach',
-           'verify_minimax', 'postprocess_refusal']
+__all__ = ['VERIFY_TOL', 'CERTIFY_TOL', 'MAX_PHASE', 'limits_at_rest',
+           'unreachable', 'beyond_precision',
+           'verify_reach', 'verify_minimax', 'certify_limits',
+           'postprocess_refusal']

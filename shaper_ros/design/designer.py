@@ -13,11 +13,18 @@ and solver trouble, is a result with ``status`` and ``message``.
 
 from __future__ import annotations
 
-from .checks import limits_at_rest, unreachable
+import numpy as np
+
+from .checks import beyond_precision, limits_at_rest, unreachable
+from .errors import cut, SpecError
 from .minimax import minimax_design
 from .result import DesignResult, Progress
 from .spec import DesignSpec
 from .time_optimal import time_optimal_design
+
+
+_NUMERICAL = (np.linalg.LinAlgError, FloatingPointError, OverflowError,
+              ZeroDivisionError, ValueError)
 
 
 def design_profile(spec: DesignSpec, progress: Progress | None = None
@@ -35,16 +42,32 @@ def design_profile(spec: DesignSpec, progress: Progress | None = None
     Returns
     -------
     DesignResult
+        A numerical failure inside (LinAlgError, overflow, a non-finite
+        intermediate) comes back with status ``numerical_error``.
 
     """
     say = progress or (lambda _msg: None)
-    trouble = limits_at_rest(spec) or unreachable(spec)
-    if trouble:
-        return DesignResult(status='infeasible', message=trouble,
+    try:
+        trouble = limits_at_rest(spec) or unreachable(spec)
+        if trouble:
+            return DesignResult(status='infeasible', message=trouble,
+                                method=spec.design.method, spec=spec)
+        trouble = beyond_precision(spec)
+        if trouble:
+            return DesignResult(status='numerical_error', message=trouble,
+                                method=spec.design.method, spec=spec)
+        if spec.design.method == 'minimax':
+            return minimax_design(spec, say)
+        return time_optimal_design(spec, say)
+    except SpecError:
+        raise
+    except _NUMERICAL as exc:
+        # numbers at the edges of floating point (an SVD that does not
+        # converge, an overflow) are solver trouble, not a crash
+        return DesignResult(status='numerical_error',
+                            message=cut(f'numerical failure in the design: '
+                                        f'{type(exc).__name__}: {exc}', 300),
                             method=spec.design.method, spec=spec)
-    if spec.design.method == 'minimax':
-        return minimax_design(spec, say)
-    return time_optimal_design(spec, say)
 
 
 __all__ = ['design_profile']

@@ -63,6 +63,52 @@ def zoh_fractions(A: np.ndarray, B: np.ndarray, dt: float, substeps: int
     return Phi, Gamma
 
 
+def zoh_at(A: np.ndarray, B: np.ndarray, taus: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    :func:`zoh` for many hold times at once.
+
+    Hold times with ``||[A B; 0 0]|| tau <= 1`` (1-norm) use the Taylor
+    series of the exponential to order 24 (truncation below 1e-24 of the
+    norm), evaluated for all of them together; longer ones use ``expm``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+        System matrix.
+    B : ndarray, shape (r,)
+        Input vector.
+    taus : ndarray, shape (P,)
+        Hold times (s), >= 0.
+
+    Returns
+    -------
+    Phi : ndarray, shape (P, r, r)
+    Gamma : ndarray, shape (P, r)
+
+    """
+    taus = np.asarray(taus, float).ravel()
+    r = A.shape[0]
+    M = np.zeros((r + 1, r + 1))
+    M[:r, :r] = A
+    M[:r, r] = B
+    norm = float(np.abs(M).sum(axis=0).max())
+    E = np.empty((taus.size, r + 1, r + 1))
+    short = norm * taus <= 1.0
+    if short.any():
+        order = 24
+        powers = np.empty((order + 1, r + 1, r + 1))
+        powers[0] = np.eye(r + 1)
+        for j in range(1, order + 1):
+            powers[j] = powers[j - 1] @ M / j
+        t = taus[short]
+        coef = t[:, None] ** np.arange(order + 1)[None, :]
+        E[short] = np.einsum('pj,jab->pab', coef, powers)
+    for i in np.nonzero(~short)[0]:
+        E[i] = scipy.linalg.expm(M * taus[i])
+    return E[:, :r, :r], E[:, :r, r]
+
+
 def sensitivity_system(A: np.ndarray, B: np.ndarray,
                        derivatives: Sequence[tuple[np.ndarray, np.ndarray]]
                        ) -> tuple[np.ndarray, np.ndarray]:
@@ -107,6 +153,12 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
     """
     States at the samples of a ZOH input.
 
+    The recursion ``x_{k+1} = G x_k + H u_k`` is run in chunks of
+    ``_CHUNK`` samples: the chunk starts one after the other, the states
+    inside every chunk at once (powers of G and the impulse response,
+    products of at most ``_CHUNK`` factors, the same rounding as the plain
+    recursion).
+
     Parameters
     ----------
     G : ndarray, shape (r, r)
@@ -124,13 +176,42 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
         ``x_0 ... x_N``.
 
     """
+    u = np.asarray(u, float)
     N = u.shape[0]
-    X = np.empty((N + 1, x0.shape[0]))
+    r = x0.shape[0]
+    X = np.empty((N + 1, r))
     X[0] = x0
-    drive = np.outer(u, H)
-    for k in range(N):
-        X[k + 1] = G @ X[k] + drive[k]
+    if N <= 2 * _CHUNK:
+        drive = np.outer(u, H)
+        for k in range(N):
+            X[k + 1] = G @ X[k] + drive[k]
+        return X
+    m = _CHUNK
+    # powers G^1 .. G^m and impulse responses G^j H, j = 0 .. m-1
+    P = np.empty((m, r, r))
+    P[0] = G
+    imp = np.empty((m, r))
+    imp[0] = H
+    for j in range(1, m):
+        P[j] = G @ P[j - 1]
+        imp[j] = G @ imp[j - 1]
+    chunks = N // m
+    U = u[:chunks * m].reshape(chunks, m)
+    # forced part inside each chunk: y[c, j] = sum_{i <= j} G^(j-i) H u_i
+    toe = np.zeros((m, m, r))
+    for j in range(m):
+        toe[j, :j + 1] = imp[j::-1]
+    forced = np.einsum('jir,ci->cjr', toe, U)          # (chunks, m, r)
+    start = x0.copy()
+    for c in range(chunks):
+        X[c * m + 1:(c + 1) * m + 1] = P @ start + forced[c]
+        start = X[(c + 1) * m]
+    for k in range(chunks * m, N):
+        X[k + 1] = G @ X[k] + H * u[k]
     return X
+
+
+_CHUNK = 64
 
 
 class Propagator:

@@ -1,18 +1,21 @@
 """
-Simulate profiles on plants: exact ZOH with sub-sample resolution.
+Simulate profiles on plants: exact ZOH, sub-sample trajectories, figures.
 
-Peaks of an output between samples are found on a sub-sample grid and
-refined by a parabola through the three grid points around each maximum,
-so the reported ``max |L x|`` is the continuous-time one.
+:func:`simulate` gives a trajectory on a sub-sample grid (for plots and
+sweeps); :func:`evaluate` measures a profile: the reported ``max |L x|``
+is the continuous-time one, bounded exactly on every interval by
+:mod:`~shaper_ros.design.continuous`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 from typing import Mapping, Sequence
 
 import numpy as np
 
+from .continuous import output_bounds
 from .discrete import simulate_samples, zoh, zoh_fractions
 from .force_profile import Profile
 from .plant import Plant
@@ -108,6 +111,35 @@ def simulate(plant: Plant, profile: Profile,
     return Trajectory(time=time, state=state, force=force, samples=samples)
 
 
+def profile_states(plant: Plant, profile: Profile,
+                   values: Mapping[str, float] | None = None,
+                   start: np.ndarray | None = None) -> np.ndarray:
+    """
+    States at the samples of ``profile`` on ``plant`` (read-only, cached).
+
+    A design simulates its answer on the same plants several times (checks,
+    certificate, figures, post-processing); the last few results are kept.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, 2n)
+
+    """
+    vals = tuple(sorted(plant.values(values).items()))
+    x0 = None if start is None else tuple(np.asarray(start, float))
+    return _states(plant, profile, vals, x0)
+
+
+@functools.lru_cache(maxsize=32)
+def _states(plant: Plant, profile: Profile, vals: tuple, x0) -> np.ndarray:
+    A, B = plant.state_space(dict(vals))
+    G, H = zoh(A, B, profile.sample_time)
+    start = np.zeros(plant.state_dim) if x0 is None else np.array(x0)
+    X = simulate_samples(G, H, profile.values, start)
+    X.flags.writeable = False
+    return X
+
+
 def peak(values: np.ndarray, time: np.ndarray) -> tuple[float, float]:
     """
     Largest ``|values|`` and its time, refined between grid points.
@@ -177,19 +209,42 @@ def evaluate(spec: DesignSpec, profile: Profile,
     """
     Simulate ``profile`` on the spec's plant at ``values`` and measure it.
 
-    The move starts at rest at ``move.from``; energy and terminal error are
-    taken about the rest state at ``move.to``.
+    The move starts at rest at ``move.from`` (or as ``trajectory`` does);
+    energy and terminal error are taken about the rest state at
+    ``move.to``.  The peaks are the continuous-time extremes over [0, tf]
+    from the exact states at the samples
+    (:func:`~shaper_ros.design.continuous.output_bounds`, rigorous upper
+    bounds within 1e-9 of the bound), at the time the interpolant peaks.
+    ``substeps`` is kept for callers that pass it; no grid is needed.
     """
     plant = spec.plant
     vals = plant.values(values)
-    x0 = spec.move.state('start')
     xf = spec.move.state('end')
-    traj = trajectory or simulate(plant, profile, vals, x0, substeps)
-    end = traj.state[traj.samples[profile.intervals]]
+    A, B = plant.state_space(vals)
+    N = profile.intervals
+    if trajectory is not None:
+        X = trajectory.state[trajectory.samples[:N + 1]]
+    else:
+        X = profile_states(plant, profile, vals, spec.move.state('start'))
+    end = X[N]
+    cons = list(spec.constraints if constraints is None else constraints)
     peaks, times = {}, {}
-    for c in (spec.constraints if constraints is None else constraints):
-        y = traj.output(c.row)[:traj.samples[profile.intervals] + 1]
-        peaks[c.name], times[c.name] = peak(y, traj.time[:y.size])
+    if cons:
+        rows = np.array([c.row for c in cons])
+        scale = np.array([max(c.bound, float(np.abs(X @ c.row).max()))
+                          for c in cons])
+        ob = output_bounds(A, B, rows, X, profile.values,
+                           profile.sample_time, 1e-9 * scale)
+        starts = np.arange(N) * profile.sample_time
+        for i, c in enumerate(cons):
+            k_up = int(np.argmax(ob.upper[:, i]))
+            k_lo = int(np.argmin(ob.lower[:, i]))
+            if ob.upper[k_up, i] >= -ob.lower[k_lo, i]:
+                peaks[c.name] = abs(float(ob.upper[k_up, i]))
+                times[c.name] = float(starts[k_up] + ob.at_upper[k_up, i])
+            else:
+                peaks[c.name] = abs(float(ob.lower[k_lo, i]))
+                times[c.name] = float(starts[k_lo] + ob.at_lower[k_lo, i])
     return Evaluation(
         values=vals, final_state=end,
         residual_energy=float(plant.energy(end, spec.move.end, vals)),

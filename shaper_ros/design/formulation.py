@@ -1,18 +1,15 @@
 """
-The LPs of the designs, in scaled modal coordinates with states as variables.
+The LPs of the designs: the reach LP and the minimax LP.
 
-Every plant instance (the nominal plant, the nominal plant with sensitivity
-states, or one sampled parameter value) becomes a *block*: state variables
-``z_1 .. z_N`` tied to the shared scaled inputs ``w_0 .. w_{N-1}`` (``u =
-u_max w``, ``|w| <= 1``) by the exact ZOH recursion ``z_{k+1} = G z_k + H
-w_k``.  The paper's condensed form (Eqs. 9, 12) puts the dense Toeplitz
-matrix of impulse responses in every output row instead; keeping the states
-makes the LP sparse and banded (nonzeros grow linearly in N).
-
-Coordinates: ``z = S (x - x_0)`` with the mass-normalized modes of the
-block's own plant, modal velocities divided by the mode's frequency (rigid
-modes: multiplied by tf/2) and everything divided by the length of the
-move, so the entries of G, H and the targets are all of order one.
+Both are built from :mod:`~shaper_ros.design.blocks` (plant instances in
+scaled modal coordinates, states as variables) over a
+:class:`~shaper_ros.design.blocks.Grid`.  An output limit is imposed at
+every breakpoint of the grid (the paper's samples) and, through
+:meth:`DesignLP.point_rows`, at any further time inside an interval: the
+points the continuous-time check adds where it finds a violation
+(:mod:`~shaper_ros.design.lazy`), the sub-sample points of
+``design.oversample``, or the samples inside an LP interval that spans
+several.  Output rows are in units of the limit's bound.
 """
 
 from __future__ import annotations
@@ -22,262 +19,36 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .discrete import sensitivity_system, zoh, zoh_fractions
+from .blocks import (add_block, Block, block_model, input_scale,
+                     point_terms, sample_terms)
+from .grid import Grid
 from .lp import INF, LinearProgram, LPBuilder
-from .plant import Plant
 from .spec import DesignSpec, OutputLimit
 
-# Entries of the modal A below this fraction of its largest are structural
-# zeros lost to rounding; keeping them would couple decoupled modes.
-_CLEAN = 1e-12
 
-
-@dataclass(frozen=True, eq=False)
-class Coordinates:
+@dataclass(frozen=True)
+class LimitRows:
     """
-    Scaled modal coordinates ``z = S (x - x_0)`` of one plant instance.
+    How one output limit of one block enters the LP.
 
     Attributes
     ----------
-    S, S_inv : ndarray, shape (r, r)
-    frequencies : ndarray, shape (n,)
-        Mode frequencies (rad/s), 0 for rigid modes.
-    rigid : ndarray of bool, shape (n,)
-    length : float
-        Length scale of the move (sqrt(kg) m, modal units).
-    time : float
-        Time scale of rigid-mode velocities (s).
+    block : int
+        Index into DesignLP.blocks.
+    limit : int
+        Index into spec.constraints.
+    column : int or None
+        Column that widens the rows (F of a minimax objective, the
+        relaxation's s), None for plain two-sided rows.
+    objective : bool
+        A minimax objective: ``|L x| / bound <= F``.
 
     """
 
-    S: np.ndarray
-    S_inv: np.ndarray
-    frequencies: np.ndarray
-    rigid: np.ndarray
-    length: float
-    time: float
-
-
-def coordinates(plant: Plant, values: Mapping[str, float] | None,
-                displacement: np.ndarray, final_time: float) -> Coordinates:
-    """
-    Return scaled modal coordinates for ``plant`` at parameter ``values``.
-
-    Parameters
-    ----------
-    plant : Plant
-        The plant.
-    values : mapping or None
-        Parameter values (nominal when None).
-    displacement : ndarray, shape (n,)
-        Move ``q_f - q_0`` (m), sets the length scale.
-    final_time : float
-        Maneuver time (s), sets the rigid-mode velocity scale.
-
-    """
-    modes = plant.modes(values)
-    n = plant.n
-    Vinv = modes.shapes.T @ plant.mass          # eta = V^-1 q
-    eta_f = Vinv @ displacement
-    length = float(np.abs(eta_f).max()) or 1.0
-    time = final_time / 2.0
-    vel_scale = np.where(modes.rigid, time,
-                         1.0 / np.where(modes.rigid, 1.0, modes.frequencies))
-    S = np.zeros((2 * n, 2 * n))
-    S[:n, :n] = Vinv / length
-    S[n:, n:] = (vel_scale[:, None] * Vinv) / length
-    S_inv = np.linalg.inv(S)
-    return Coordinates(S=S, S_inv=S_inv, frequencies=modes.frequencies,
-                       rigid=modes.rigid, length=length, time=time)
-
-
-@dataclass(frozen=True, eq=False)
-class BlockModel:
-    """
-    A plant instance ready for the LP.
-
-    Attributes
-    ----------
-    A, B : ndarray
-        Continuous model in block coordinates, B per unit w.
-    T, T_inv : ndarray
-        Block state ``z = T [x - x0, (p dx/dp)...]``.
-    coords : Coordinates
-        Coordinates of the plant part.
-    target : ndarray, shape (r_block,)
-        z at the target rest state (sensitivities: 0).
-    n_sens : int
-        Number of sensitivity groups appended.
-    values : dict
-        Parameter values of this instance.
-
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    T: np.ndarray
-    T_inv: np.ndarray
-    coords: Coordinates
-    target: np.ndarray
-    n_sens: int
-    values: dict
-
-    @property
-    def r(self) -> int:
-        """Block state dimension."""
-        return self.A.shape[0]
-
-
-def block_model(spec: DesignSpec, values: Mapping[str, float] | None,
-                final_time: float, sensitivities: Sequence[str] = ()
-                ) -> BlockModel:
-    """
-    Build the block model of one plant instance.
-
-    Parameters
-    ----------
-    spec : DesignSpec
-        The design spec (plant, move, input limit).
-    values : mapping, optional
-        Parameter values (nominal when omitted).
-    final_time : float
-        Maneuver time (s) (sets scaling only).
-    sensitivities : sequence of str
-        Parameters whose sensitivity states ``p dx/dp`` are appended
-        (Eq. 15); the factor p makes them commensurate with x.
-
-    """
-    plant = spec.plant
-    vals = plant.values(values)
-    disp = spec.move.end - spec.move.start
-    co = coordinates(plant, vals, disp, final_time)
-    A, B = plant.state_space(vals)
-    derivs = [plant.state_space_derivative(p) for p in sensitivities]
-    A_aug, B_aug = sensitivity_system(A, B, derivs)
-    r = A.shape[0]
-    blocks = [co.S] + [co.S * vals[p] for p in sensitivities]
-    T = np.zeros((r * len(blocks), r * len(blocks)))
-    T_inv = np.zeros_like(T)
-    for i, blk in enumerate(blocks):
-        sl = slice(i * r, (i + 1) * r)
-        T[sl, sl] = blk
-        T_inv[sl, sl] = np.linalg.inv(blk)
-    Az = T @ A_aug @ T_inv
-    Az[np.abs(Az) < _CLEAN * np.abs(Az).max()] = 0.0
-    Bz = T @ B_aug * spec.input_limit
-    Bz[np.abs(Bz) < _CLEAN * np.abs(Bz).max()] = 0.0
-    target = np.zeros(T.shape[0])
-    target[:r] = co.S @ np.concatenate([disp, np.zeros(plant.n)])
-    target[np.abs(target) < _CLEAN] = 0.0
-    return BlockModel(A=Az, B=Bz, T=T, T_inv=T_inv, coords=co,
-                      target=target, n_sens=len(sensitivities), values=vals)
-
-
-@dataclass(frozen=True, eq=False)
-class Block:
-    """
-    Where a block's variables sit in the LP.
-
-    Attributes
-    ----------
-    model : BlockModel
-    G, H : ndarray
-        Discrete model over one interval.
-    states : slice
-        Columns of ``z_1 .. z_N`` (row-major, N x r).
-
-    """
-
-    model: BlockModel
-    G: np.ndarray
-    H: np.ndarray
-    states: slice
-
-    def trajectory(self, z: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        """
-        Physical states x_0 .. x_N of this block from an LP solution.
-
-        Returns
-        -------
-        ndarray, shape (N + 1, 2n)
-
-        """
-        Z = z[self.states].reshape(-1, self.model.r)
-        n2 = self.model.coords.S.shape[0]
-        X = Z[:, :n2] @ self.model.coords.S_inv.T + x0
-        return np.vstack([x0, X])
-
-
-def _add_block(b: LPBuilder, name: str, model: BlockModel, N: int,
-               dt: float, w: slice) -> Block:
-    """Add the state variables and dynamics rows of one block."""
-    G, H = zoh(model.A, model.B, dt)
-    r = model.r
-    states = b.add_columns(f'state[{name}]', N * r)
-    s0 = states.start
-    # rows k*r + i: z_{k+1,i} - sum_j G_ij z_{k,j} - H_i w_k = 0
-    kk = np.arange(N)
-    ii, jj = np.nonzero(G)
-    rows = [(kk[:, None] * r + np.arange(r)[None, :]).ravel()]
-    cols = [s0 + rows[0]]
-    vals = [np.ones(N * r)]
-    k1 = kk[1:]
-    rows.append((k1[:, None] * r + ii[None, :]).ravel())
-    cols.append((s0 + (k1[:, None] - 1) * r + jj[None, :]).ravel())
-    vals.append(np.tile(-G[ii, jj], N - 1))
-    hi = np.nonzero(H)[0]
-    rows.append((kk[:, None] * r + hi[None, :]).ravel())
-    cols.append((w.start + np.repeat(kk, hi.size)))
-    vals.append(np.tile(-H[hi], N))
-    b.add_rows(f'dynamics[{name}]', N * r, np.concatenate(rows),
-               np.concatenate(cols), np.concatenate(vals), 0.0, 0.0)
-    return Block(model=model, G=G, H=H, states=states)
-
-
-def _output_terms(block: Block, limit: OutputLimit, N: int, dt: float,
-                  oversample: int, w: slice):
-    """
-    Triplets of ``L (x - x_0)`` at every sample (and sub-sample point).
-
-    Returns
-    -------
-    count : int
-        Number of output points (N * oversample).
-    i, j, v : ndarray
-        Row index (0-based within the output), column, coefficient.
-
-    """
-    m = block.model
-    r = m.r
-    c = np.zeros(r)
-    c[:m.coords.S.shape[0]] = limit.row @ m.coords.S_inv
-    c[np.abs(c) < _CLEAN * np.abs(c).max()] = 0.0
-    s0 = block.states.start
-    nzc = np.nonzero(c)[0]
-    k = np.arange(N)
-    # sample points k = 1..N: row (k-1)*oversample + (oversample-1)
-    last = oversample - 1
-    rows_i = [((k * oversample + last)[:, None] + 0 * nzc[None, :]).ravel()]
-    J = [(s0 + k[:, None] * r + nzc[None, :]).ravel()]
-    V = [np.tile(c[nzc], N)]
-    if oversample > 1:
-        Phi, Gam = zoh_fractions(m.A, m.B, dt, oversample)
-        for j in range(oversample - 1):
-            cz = c @ Phi[j]          # on z_k (k = 0 is zero: skip)
-            cw = c @ Gam[j]          # on w_k
-            nz = np.nonzero(np.abs(cz) > _CLEAN * max(1.0, np.abs(cz).max())
-                            )[0]
-            kk = k[1:]
-            rows_i.append(((kk * oversample + j)[:, None]
-                           + 0 * nz[None, :]).ravel())
-            J.append((s0 + (kk[:, None] - 1) * r + nz[None, :]).ravel())
-            V.append(np.tile(cz[nz], N - 1))
-            if cw != 0.0:
-                rows_i.append(k * oversample + j)
-                J.append(w.start + k)
-                V.append(np.full(N, cw))
-    return (N * oversample, np.concatenate(rows_i), np.concatenate(J),
-            np.concatenate(V))
+    block: int
+    limit: int
+    column: int | None = None
+    objective: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,13 +61,22 @@ class DesignLP:
     lp : LinearProgram
     blocks : tuple of Block
     inputs : slice
-        Columns of the scaled inputs w.
+        Columns of the scaled inputs w (one per grid interval).
     scalar : int
-        Column of gamma (reach LP) or F (minimax LP).
-    intervals : int
-    final_time : float
+        Column of gamma (reach LP), F (minimax LP) or s (relaxation).
+    grid : Grid
     kind : str
-        ``reach`` or ``minimax``.
+        ``reach``, ``minimax`` or ``minimax-relaxed``.
+    limits : tuple of LimitRows
+        The output limits, per block.
+    margin : float
+        Limit rows sit this fraction of the bound inside the limits (less
+        where a rest state is closer to a limit).
+    stride : int
+        Limit rows were built at every stride-th breakpoint (and the last).
+    input_scale : float
+        Force (N) of one unit of w (:func:`~shaper_ros.design.blocks.\
+input_scale`; ``input_limit`` unless that is huge).
 
     """
 
@@ -304,29 +84,169 @@ class DesignLP:
     blocks: tuple[Block, ...]
     inputs: slice
     scalar: int
-    intervals: int
-    final_time: float
+    grid: Grid
     kind: str
+    limits: tuple[LimitRows, ...] = ()
+    margin: float = 0.0
+    stride: int = 1
+    input_scale: float = 1.0
+
+    @property
+    def intervals(self) -> int:
+        """N (samples of the profile)."""
+        return self.grid.intervals
+
+    @property
+    def final_time(self) -> float:
+        """Return the final time N Ts (s)."""
+        return self.grid.final_time
 
     @property
     def sample_time(self) -> float:
-        """Ts = tf / N (s)."""
-        return self.final_time / self.intervals
+        """Ts (s)."""
+        return self.grid.sample_time
+
+    def profile_values(self, x: np.ndarray, factor: float = 1.0
+                       ) -> np.ndarray:
+        """
+        Force per sample (N) of a solution, times ``factor``.
+
+        The inputs are clipped to their bounds first: the solver may
+        exceed a bound by its tolerance.
+        """
+        w = np.clip(x[self.inputs], self.lp.col_lower[self.inputs],
+                    self.lp.col_upper[self.inputs])
+        return self.grid.expand(w * (self.input_scale * factor))
+
+    def point_rows(self, spec: DesignSpec, which: LimitRows,
+                   times: np.ndarray) -> tuple:
+        """
+        Rows of one output limit at ``times`` (s) inside the intervals.
+
+        Returns
+        -------
+        tuple
+            ``(count, i, j, v, lower, upper)`` with rows numbered from 0,
+            for :meth:`LPBuilder.add_rows` or an incremental addition.
+
+        """
+        block = self.blocks[which.block]
+        limit = spec.constraints[which.limit]
+        c = block.model.output_row(limit.row, limit.bound)
+        count, i, j, v = point_terms(block, c, self.grid, times, self.inputs)
+        return _limit_rows(spec, limit, which, count, i, j, v, self.margin)
+
+
+def limit_margins(spec: DesignSpec, limit: OutputLimit,
+                  margin: float) -> tuple[float, float]:
+    """
+    Margins of a limit's lower and upper rows (fractions of the bound).
+
+    ``margin``, except where a rest state is closer to the limit: a rest
+    state on a limit must stay feasible.
+    """
+    if not margin:
+        return 0.0, 0.0
+    rest = [float(limit.row @ spec.move.state(w)) / limit.bound
+            for w in ('start', 'end')]
+    m_lo = min(margin, 0.5 * min(y - limit.lower / limit.bound
+                                 for y in rest))
+    m_up = min(margin, 0.5 * min(limit.upper / limit.bound - y
+                                 for y in rest))
+    return max(m_lo, 0.0), max(m_up, 0.0)
+
+
+def _limit_rows(spec: DesignSpec, limit: OutputLimit, which: LimitRows,
+                count: int, i, j, v, margin: float) -> tuple:
+    """Bounds (and the widening column) of output rows ``c . z``."""
+    offset = float(limit.row @ spec.move.state('start')) / limit.bound
+    m_lo, m_up = limit_margins(spec, limit, margin)
+    lo = limit.lower / limit.bound - offset + m_lo
+    up = limit.upper / limit.bound - offset - m_up
+    if which.column is None:
+        return count, i, j, v, np.full(count, lo), np.full(count, up)
+    if which.objective:
+        lo, up = -offset + margin, -offset - margin
+    # two one-sided rows per point: c z - col <= up, c z + col >= lo
+    rows = np.arange(count)
+    ii = np.concatenate([i, rows, i + count, rows + count])
+    jj = np.concatenate([j, np.full(count, which.column), j,
+                         np.full(count, which.column)])
+    vv = np.concatenate([v, -np.ones(count), v, np.ones(count)])
+    lower = np.concatenate([np.full(count, -INF), np.full(count, lo)])
+    upper = np.concatenate([np.full(count, up), np.full(count, INF)])
+    return 2 * count, ii, jj, vv, lower, upper
+
+
+def _add_limits(b: LPBuilder, spec: DesignSpec, dlp_blocks, grid: Grid,
+                w: slice, which: Sequence[LimitRows],
+                points: Sequence[tuple[int, np.ndarray]],
+                margin: float, stride: int = 1) -> None:
+    """
+    Add the rows of every limit.
+
+    At the breakpoints (every ``stride``-th and the last), the oversample
+    points, the samples inside multi-sample intervals, then the listed
+    point groups ``(index into which, times)`` in order.
+    """
+    extra = _fixed_points(spec, grid)
+    for n, lim in enumerate(which):
+        block = dlp_blocks[lim.block]
+        limit = spec.constraints[lim.limit]
+        c = block.model.output_row(limit.row, limit.bound)
+        count, i, j, v = sample_terms(block, c, grid, w, stride)
+        name = f'{"objective" if lim.objective else "output"}[{lim.block}:' \
+               f'{limit.name}'
+        b.add_rows(name + ']', *_limit_rows(spec, limit, lim, count, i, j,
+                                            v, margin))
+        if extra.size:
+            count, i, j, v = point_terms(block, c, grid, extra, w)
+            b.add_rows(name + ':sub]', *_limit_rows(spec, limit, lim, count,
+                                                    i, j, v, margin))
+    for g, (n, times) in enumerate(points):
+        lim = which[n]
+        block = dlp_blocks[lim.block]
+        limit = spec.constraints[lim.limit]
+        c = block.model.output_row(limit.row, limit.bound)
+        count, i, j, v = point_terms(block, c, grid, times, w)
+        b.add_rows(f'points[{g}]', *_limit_rows(spec, limit, lim, count, i,
+                                                j, v, margin))
+
+
+def _fixed_points(spec: DesignSpec, grid: Grid) -> np.ndarray:
+    """
+    Return the fixed extra points of the limits (s).
+
+    The oversample points and, in the samples convention, the samples
+    inside multi-sample intervals.
+    """
+    m = spec.design.oversample
+    ts = grid.sample_time
+    fine = np.arange(1, grid.intervals + 1) * ts
+    inside = fine[~np.isin(np.arange(1, grid.intervals + 1),
+                           np.cumsum(grid.steps))] \
+        if spec.design.limits == 'samples' else np.zeros(0)
+    sub = (np.arange(grid.intervals)[:, None]
+           + np.arange(1, m)[None, :] / m).ravel() * ts if m > 1 \
+        else np.zeros(0)
+    return np.sort(np.concatenate([inside, sub]))
 
 
 def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
-             sensitivities: Sequence[str] = ()) -> DesignLP:
+             sensitivities: Sequence[str] = (), *, grid: Grid | None = None,
+             points: Sequence[tuple[int, np.ndarray]] = (),
+             margin: float = 0.0) -> DesignLP:
     """
     Build the LP of the time-optimal search: how far can the move go in tf.
 
     ``max gamma`` subject to the ZOH dynamics of the nominal plant (with
     sensitivity states when given), ``|u| <= u_max``, every output limit at
-    every sample, and the terminal condition ``z_N = gamma z_f`` (the
-    sensitivity states end at zero).  ``gamma >= 1`` means the full move is
-    feasible in ``final_time``; then ``u / gamma`` is a feasible profile
-    (the zero trajectory stays within the limits, and the problem is
-    linear).  ``gamma = 0`` is always feasible, so this LP never is
-    infeasible unless the start violates a limit.
+    every breakpoint (and at ``points``), and the terminal condition ``z_N
+    = gamma z_f`` (the sensitivity states end at zero).  ``gamma >= 1``
+    means the full move is feasible in ``final_time``; then ``u / gamma``
+    is a feasible profile (the rest state holds the limits, and the
+    problem is linear).  ``gamma = 0`` is always feasible, so this LP
+    never is infeasible unless the start violates a limit.
 
     Parameters
     ----------
@@ -338,62 +258,43 @@ def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
         N.
     sensitivities : sequence of str
         Parameters of the robust design (Eq. 15).
+    grid : Grid, optional
+        The LP's intervals (default: N equal ones over tf).
+    points : sequence of (int, ndarray)
+        Groups of extra times (s) of the limit ``DesignLP.limits[int]``.
+    margin : float
+        Limit rows this fraction of the bound inside the limits.
 
     Returns
     -------
     DesignLP
 
     """
-    dt = final_time / intervals
-    model = block_model(spec, None, final_time, sensitivities)
+    grid = grid or Grid.uniform(final_time, intervals)
+    model = block_model(spec, None, grid.final_time, sensitivities)
+    scale = input_scale(spec, grid.final_time)
     b = LPBuilder()
-    w = b.add_columns('u', intervals, -1.0, 1.0)
+    w = b.add_columns('u', grid.count, -spec.input_limit / scale,
+                      spec.input_limit / scale)
     gamma = b.add_columns('gamma', 1, 0.0, INF, cost=-1.0).start
-    block = _add_block(b, 'nominal', model, intervals, dt, w)
-    _add_limits(b, spec, block, spec.constraints, intervals, dt, w, 'nominal')
+    block = add_block(b, 'nominal', model, grid, w)
+    which = tuple(LimitRows(0, i) for i in range(len(spec.constraints)))
+    _add_limits(b, spec, (block,), grid, w, which, points, margin)
     r = model.r
-    end = block.states.start + (intervals - 1) * r
+    end = int(block.node_column(block.nodes.size - 1))
     b.add_rows('terminal', r, np.r_[np.arange(r), np.arange(r)],
                np.r_[end + np.arange(r), np.full(r, gamma)],
                np.r_[np.ones(r), -model.target], 0.0, 0.0)
     return DesignLP(lp=b.build(), blocks=(block,), inputs=w, scalar=gamma,
-                    intervals=intervals, final_time=final_time, kind='reach')
-
-
-def _add_limits(b: LPBuilder, spec: DesignSpec, block: Block,
-                limits: Sequence[OutputLimit], N: int, dt: float, w: slice,
-                name: str, column: int | None = None,
-                objective: bool = False) -> None:
-    """
-    Add ``lower <= L x <= upper`` rows for each limit.
-
-    With ``column`` (a column index c) the limits widen by ``c * bound``,
-    as two one-sided rows each: the relaxation's widening s of the hard
-    limits, or with ``objective`` the minimax band ``|L x| <= F bound``
-    (Eq. 29) in place of the limits.
-    """
-    x0 = spec.move.state('start')
-    kind = 'objective' if objective else 'output'
-    for limit in limits:
-        count, i, j, v = _output_terms(block, limit, N, dt,
-                                       spec.design.oversample, w)
-        offset = float(limit.row @ x0)
-        lo, up = (-offset, -offset) if objective else \
-            (limit.lower - offset, limit.upper - offset)
-        label = f'{kind}[{name}:{limit.name}'
-        if column is None:
-            b.add_rows(label + ']', count, i, j, v, lo, up)
-            continue
-        for sign, rlo, rup, tag in ((-1.0, -INF, up, 'upper'),
-                                    (1.0, lo, INF, 'lower')):
-            b.add_rows(f'{label}:{tag}]', count, np.r_[i, np.arange(count)],
-                       np.r_[j, np.full(count, column)],
-                       np.r_[v, np.full(count, sign * limit.bound)], rlo, rup)
+                    grid=grid, kind='reach', limits=which, margin=margin,
+                    input_scale=scale)
 
 
 def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
                samples: Sequence[Mapping[str, float]],
-               relax: bool = False) -> DesignLP:
+               relax: bool = False, *, grid: Grid | None = None,
+               points: Sequence[tuple[int, np.ndarray]] = (),
+               margin: float = 0.0, stride: int = 1) -> DesignLP:
     """
     Build the minimax LP (Eqs. 28-52) at a fixed final time.
 
@@ -422,6 +323,16 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         Parameter values of the sampled plants.
     relax : bool
         Build the relaxation instead (see above).
+    grid : Grid, optional
+        The LP's intervals (default: N equal ones over tf).
+    points : sequence of (int, ndarray)
+        Groups of extra times (s) of the limit ``DesignLP.limits[int]``.
+    margin : float
+        Limit rows this fraction of the bound inside the limits.
+    stride : int
+        Limit rows at every ``stride``-th breakpoint only (the others are
+        added where needed, :mod:`~shaper_ros.design.lazy`): F is in every
+        objective row, a dense column that slows the solvers.
 
     Returns
     -------
@@ -429,31 +340,33 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         ``scalar`` is the column of F (of s with ``relax``).
 
     """
-    dt = final_time / intervals
+    grid = grid or Grid.uniform(final_time, intervals)
+    scale = input_scale(spec, grid.final_time)
     b = LPBuilder()
-    w = b.add_columns('u', intervals, -1.0, 1.0)
+    w = b.add_columns('u', grid.count, -spec.input_limit / scale,
+                      spec.input_limit / scale)
     F = b.add_columns('F', 1, 0.0, INF, cost=0.0 if relax else 1.0).start
     slack = b.add_columns('relax', 1, 0.0, INF, cost=1.0).start if relax \
         else None
-    objective = [c for c in spec.constraints if c.objective]
-    hard = [c for c in spec.constraints if not c.objective]
     blocks = []
+    which = []
     for s, values in enumerate(samples):
-        model = block_model(spec, values, final_time)
-        block = _add_block(b, f'sample{s}', model, intervals, dt, w)
-        blocks.append(block)
-        _add_limits(b, spec, block, hard, intervals, dt, w, f'sample{s}',
-                    slack)
-        _add_limits(b, spec, block, objective, intervals, dt, w,
-                    f'sample{s}', F, objective=True)
-        _add_energy_polygon(b, spec, block, intervals, f'sample{s}', slack)
+        model = block_model(spec, values, grid.final_time)
+        blocks.append(add_block(b, f'sample{s}', model, grid, w))
+        for i, c in enumerate(spec.constraints):
+            which.append(LimitRows(s, i, F, True) if c.objective
+                         else LimitRows(s, i, slack))
+    _add_limits(b, spec, blocks, grid, w, which, points, margin, stride)
+    for s, block in enumerate(blocks):
+        _add_energy_polygon(b, spec, block, grid.count, f'sample{s}', slack)
     return DesignLP(lp=b.build(), blocks=tuple(blocks), inputs=w,
-                    scalar=F if slack is None else slack,
-                    intervals=intervals, final_time=final_time,
-                    kind='minimax-relaxed' if relax else 'minimax')
+                    scalar=F if slack is None else slack, grid=grid,
+                    kind='minimax-relaxed' if relax else 'minimax',
+                    limits=tuple(which), margin=margin, stride=stride,
+                    input_scale=scale)
 
 
-def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
+def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, K: int,
                         name: str, relax: int | None = None) -> None:
     """
     Residual-energy polygon of every mode at tf (Eqs. 42-47).
@@ -463,7 +376,7 @@ def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
     The circle ``sqrt(a^2 + b^2) <= eps`` is replaced by the inscribed
     regular polygon with vertices at radius eps on the axes; for four sides
     this is the paper's ``|a +- b| <= eps``.  With ``relax`` the radius is
-    ``eps (1 + s)``.
+    ``eps (1 + s)``.  Rows are in units of eps.
     """
     opts = spec.design
     co = block.model.coords
@@ -471,10 +384,11 @@ def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
     eps = opts.energy_tolerance
     sides = opts.polygon_sides
     phi = (2 * np.arange(sides) + 1) * np.pi / sides
-    end = block.states.start + (N - 1) * block.model.r
+    end = int(block.node_column(block.nodes.size - 1))
     target = block.model.target
     ri, ci, vi, upper = [], [], [], []
     row = 0
+    radius = np.cos(np.pi / sides)
     for mode in range(n):
         if co.rigid[mode]:
             omega = np.sqrt(opts.pseudo_spring)
@@ -484,17 +398,21 @@ def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, N: int,
             a_per_z = co.length * omega / np.sqrt(2)
         b_per_z = co.length * omega / np.sqrt(2)
         for ph in phi:
-            # cos(ph) a + sin(ph) b <= eps cos(pi/sides), in sqrt(J): the
-            # coefficients stay of order one whatever eps is
-            ca = np.cos(ph) * a_per_z
-            cb = np.sin(ph) * b_per_z
+            # cos(ph) a + sin(ph) b <= eps cos(pi/sides), divided by eps:
+            # the coefficients stay of order one whatever eps is
+            ca = np.cos(ph) * a_per_z / eps
+            cb = np.sin(ph) * b_per_z / eps
             ri += [row, row]
             ci += [end + n + mode, end + mode]
             vi += [ca, cb]
             if relax is not None:
                 ri.append(row)
                 ci.append(relax)
-                vi.append(-eps * np.cos(np.pi / sides))
-            upper.append(eps * np.cos(np.pi / sides) + cb * target[mode])
+                vi.append(-radius)
+            upper.append(radius + cb * target[mode])
             row += 1
     b.add_rows(f'energy[{name}]', row, ri, ci, vi, -INF, np.array(upper))
+
+
+__all__ = ['DesignLP', 'LimitRows', 'limit_margins', 'reach_lp',
+           'minimax_lp']

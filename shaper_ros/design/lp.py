@@ -29,6 +29,11 @@ RESIDUAL_TOL = 1e-6
 
 _banner_lock = threading.Lock()
 _banner_done = False
+# HiGHS threads: one is faster on these LPs (their parallel parts are
+# small, and on a busy 2-core machine a second thread mostly waits); 0
+# (HiGHS's choice) once another user of the process started HiGHS's
+# scheduler with more.
+_threads = [1]
 
 
 @dataclass(frozen=True, eq=False)
@@ -267,6 +272,7 @@ def _new_highs():
         else:
             h = highspy.Highs()
     h.setOptionValue('output_flag', False)
+    h.setOptionValue('threads', _threads[0])
     return h
 
 
@@ -278,8 +284,88 @@ def _attempts(options: SolverOptions, warm: bool) -> list[str]:
     return (['warm'] if warm else []) + order + ['simplex-nopresolve']
 
 
+def _highs_for(lp: LinearProgram, attempt: str, options: SolverOptions):
+    """Return a Highs instance holding ``lp``, set up for one attempt."""
+    import highspy
+    h = _new_highs()
+    h.setOptionValue('time_limit', float(options.time_limit))
+    if attempt == 'ipm':
+        h.setOptionValue('solver', 'ipm')
+        h.setOptionValue('run_crossover',
+                         'on' if options.crossover else 'off')
+    else:
+        h.setOptionValue('solver', 'simplex')
+    if attempt == 'simplex-nopresolve':
+        h.setOptionValue('presolve', 'off')
+    model = highspy.HighsLp()
+    nr, nv = lp.shape
+    model.num_col_ = nv
+    model.num_row_ = nr
+    model.col_cost_ = lp.cost
+    model.col_lower_ = lp.col_lower
+    model.col_upper_ = lp.col_upper
+    model.row_lower_ = lp.row_lower
+    model.row_upper_ = lp.row_upper
+    model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    model.a_matrix_.start_ = lp.matrix.indptr
+    model.a_matrix_.index_ = lp.matrix.indices
+    model.a_matrix_.value_ = lp.matrix.data
+    h.passModel(model)
+    return h
+
+
+def run_highs(h, lp) -> tuple[str, Any, int]:
+    """
+    Run a Highs instance holding ``lp`` and read its checked outcome.
+
+    ``lp`` is a LinearProgram or anything with its ``violation(z)``.
+
+    Returns
+    -------
+    verdict : str
+        ``optimal`` (checked residual), ``residual``, ``infeasible``,
+        ``time_limit``, ``unbounded`` or the model status text.
+    detail : LPSolution fields or the residual, per verdict
+    iterations : int
+
+    """
+    import highspy
+    if h.run() == highspy.HighsStatus.kError and \
+            h.getModelStatus() == highspy.HighsModelStatus.kNotset and \
+            _threads[0]:
+        # the scheduler runs with another thread count already
+        _threads[0] = 0
+        h.setOptionValue('threads', 0)
+        h.run()
+    info = h.getInfo()
+    iterations = max(0, info.simplex_iteration_count) + max(
+        0, info.ipm_iteration_count)
+    status = h.getModelStatus()
+    MS = highspy.HighsModelStatus
+    if status == MS.kOptimal:
+        sol = h.getSolution()
+        x = np.array(sol.col_value)
+        residual = lp.violation(x)
+        if residual > RESIDUAL_TOL:
+            return 'residual', residual, iterations
+        basis = h.getBasis() if h.getBasis().valid else None
+        duals = np.array(sol.row_dual) if sol.dual_valid else None
+        return 'optimal', {
+            'x': x, 'objective': float(info.objective_function_value),
+            'row_duals': duals, 'residual': residual,
+            'basis': basis}, iterations
+    if status == MS.kInfeasible:
+        return 'infeasible', None, iterations
+    if status == MS.kTimeLimit:
+        return 'time_limit', None, iterations
+    if status == MS.kUnbounded:
+        return 'unbounded', None, iterations
+    return h.modelStatusToString(status), None, iterations
+
+
 def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
-             warm_basis: Any = None, confirm: bool = True) -> LPSolution:
+             warm_basis: Any = None, confirm: bool = True,
+             keep: list | None = None) -> LPSolution:
     """
     Solve ``lp`` with HiGHS, checking the answer.
 
@@ -296,6 +382,9 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         Confirm an infeasibility verdict with a second algorithm.  Callers
         that settle infeasibility themselves (by an always-feasible
         relaxation) pass False and get the first verdict, unconfirmed.
+    keep : list, optional
+        Receives the Highs instance of an optimal answer (for
+        :class:`~shaper_ros.design.session.LPSession`).
 
     Returns
     -------
@@ -304,94 +393,51 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         is returned only when two algorithms agree.
 
     """
-    import highspy
     t0 = time.perf_counter()
     notes: list[str] = []
     iterations = 0
     infeasible_votes = 0
-    attempts = _attempts(options, warm_basis is not None)
-    for attempt in attempts:
-        h = _new_highs()
-        h.setOptionValue('time_limit', float(options.time_limit))
-        if attempt == 'ipm':
-            h.setOptionValue('solver', 'ipm')
-            h.setOptionValue('run_crossover',
-                             'on' if options.crossover else 'off')
-        else:
-            h.setOptionValue('solver', 'simplex')
-        if attempt == 'simplex-nopresolve':
-            h.setOptionValue('presolve', 'off')
-        model = highspy.HighsLp()
-        nr, nv = lp.shape
-        model.num_col_ = nv
-        model.num_row_ = nr
-        model.col_cost_ = lp.cost
-        model.col_lower_ = lp.col_lower
-        model.col_upper_ = lp.col_upper
-        model.row_lower_ = lp.row_lower
-        model.row_upper_ = lp.row_upper
-        model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        model.a_matrix_.start_ = lp.matrix.indptr
-        model.a_matrix_.index_ = lp.matrix.indices
-        model.a_matrix_.value_ = lp.matrix.data
-        h.passModel(model)
+    for attempt in _attempts(options, warm_basis is not None):
+        h = _highs_for(lp, 'simplex' if attempt == 'warm' else attempt,
+                       options)
         if attempt == 'warm':
+            import highspy
             if h.setBasis(warm_basis) != highspy.HighsStatus.kOk:
                 notes.append('warm basis rejected')
                 continue
-        h.run()
-        info = h.getInfo()
-        iterations += max(0, info.simplex_iteration_count) + max(
-            0, info.ipm_iteration_count)
-        status = h.getModelStatus()
-        name = h.modelStatusToString(status)
-        MS = highspy.HighsModelStatus
-        if status == MS.kOptimal:
-            sol = h.getSolution()
-            x = np.array(sol.col_value)
-            residual = lp.violation(x)
-            if residual <= RESIDUAL_TOL:
-                basis = None
-                if h.getBasis().valid:
-                    basis = h.getBasis()
-                duals = np.array(sol.row_dual) if sol.dual_valid else None
-                notes.append(f'{attempt}: optimal')
-                return LPSolution(
-                    status='optimal', message='; '.join(notes), x=x,
-                    objective=float(info.objective_function_value),
-                    row_duals=duals, iterations=iterations,
-                    seconds=time.perf_counter() - t0, algorithm=attempt,
-                    residual=residual, basis=basis)
-            notes.append(f'{attempt}: optimal but residual {residual:.1e}')
-        elif status in (MS.kInfeasible,):
+        verdict, detail, its = run_highs(h, lp)
+        iterations += its
+
+        def done(status: str, **fields) -> LPSolution:
+            return LPSolution(status=status, message='; '.join(notes),
+                              iterations=iterations,
+                              seconds=time.perf_counter() - t0,
+                              algorithm=attempt, **fields)
+        if verdict == 'optimal':
+            notes.append(f'{attempt}: optimal')
+            if keep is not None:
+                keep.append(h)
+            return done('optimal', **detail)
+        if verdict == 'residual':
+            notes.append(f'{attempt}: optimal but residual {detail:.1e}')
+        elif verdict == 'infeasible':
             infeasible_votes += 1
             notes.append(f'{attempt}: infeasible')
             # a warm start's verdict is confirmed cold; two cold agree
             if not confirm and attempt != 'warm':
-                return LPSolution(
-                    status='infeasible', message='; '.join(notes) +
-                    ' (unconfirmed)', iterations=iterations,
-                    seconds=time.perf_counter() - t0, algorithm=attempt)
+                notes.append('(unconfirmed)')
+                return done('infeasible')
             if infeasible_votes >= 2 and attempt != 'warm':
-                return LPSolution(
-                    status='infeasible', message='; '.join(notes),
-                    iterations=iterations, seconds=time.perf_counter() - t0,
-                    algorithm=attempt)
-        elif status == MS.kTimeLimit:
+                return done('infeasible')
+        elif verdict == 'time_limit':
             notes.append(f'{attempt}: time limit {options.time_limit:g} s')
             if attempt != 'warm':
-                return LPSolution(
-                    status='time_limit', message='; '.join(notes),
-                    iterations=iterations, seconds=time.perf_counter() - t0,
-                    algorithm=attempt)
-        elif status in (MS.kUnbounded,):
+                return done('time_limit')
+        elif verdict == 'unbounded':
             notes.append(f'{attempt}: unbounded')
-            return LPSolution(status='unbounded', message='; '.join(notes),
-                              iterations=iterations,
-                              seconds=time.perf_counter() - t0,
-                              algorithm=attempt)
+            return done('unbounded')
         else:
-            notes.append(f'{attempt}: {name}')
+            notes.append(f'{attempt}: {verdict}')
     return LPSolution(status='numerical_error',
                       message='solver trouble: ' + '; '.join(notes),
                       iterations=iterations,

@@ -4,8 +4,15 @@ The minimax design: the least worst-case output over sampled parameters.
 The minimax LP (:func:`~shaper_ros.design.formulation.minimax_lp`) keeps
 the residual energy of every mode within eps at every sampled parameter
 value and minimizes the worst objective output over the samples, at the
-spec's fixed final time.  A reported infeasibility is settled by a relaxed
-LP that is always feasible and says the smallest eps that would work.
+spec's fixed final time.  With ``design.limits: continuous`` the outputs
+are held at every time on every sampled plant: points are added where the
+exact trajectory exceeds the LP's level between samples and the LP solved
+again warm (:mod:`~shaper_ros.design.lazy`).
+
+A reported infeasibility is settled by a relaxed LP that is always
+feasible and says the smallest eps that would work; the relaxation with
+the limits at the points so far is a relaxation of the continuous-time
+problem too, so its verdict holds for it.
 """
 
 from __future__ import annotations
@@ -15,14 +22,23 @@ import time
 
 import numpy as np
 
-from .checks import verify_minimax
+from .checks import certify_limits, verify_minimax
 from .evaluate import evaluate, Evaluation
 from .force_profile import Profile
 from .formulation import minimax_lp
+from .grid import final_steps, Grid
+from .lazy import MARGIN, PointSet, solve_lazy
 from .lp import solve_lp
 from .result import (DesignResult, finish_design, Progress, SearchPoint,
                      solve_totals)
+from .session import LPSession
 from .spec import DesignSpec
+
+
+# Objective and hard-limit rows at every STRIDE-th sample at first: F is in
+# all of them, a dense column the solvers are slow with; the samples that
+# need a row get one (lazy.solve_lazy).
+STRIDE = 16
 
 
 def parameter_samples(spec: DesignSpec) -> list[dict]:
@@ -31,6 +47,14 @@ def parameter_samples(spec: DesignSpec) -> list[dict]:
     names = [u.parameter for u in spec.uncertainty]
     return [dict(zip(names, map(float, combo)))
             for combo in itertools.product(*grids)]
+
+
+def minimax_grid(spec: DesignSpec) -> Grid:
+    """Return the minimax design's grid: N samples at tf / N (or at Ts)."""
+    opts = spec.design
+    N = opts.intervals
+    ts = opts.sample_time or float(opts.final_time) / N
+    return Grid(ts, final_steps(N, opts.limits == 'continuous'))
 
 
 def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
@@ -53,59 +77,58 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
 
     """
     opts = spec.design
-    tf = float(opts.final_time)
+    continuous = opts.limits == 'continuous'
+    grid = minimax_grid(spec)
+    tf = grid.final_time
+    N = grid.intervals
     samples = parameter_samples(spec)
     t_start = time.perf_counter()
     say(f'building the minimax LP: {len(samples)} sampled plants, '
-        f'N = {opts.intervals}, tf = {tf:.6g} s')
-    dlp = minimax_lp(spec, tf, opts.intervals, samples)
+        f'N = {N}, tf = {tf:.6g} s')
+    points = PointSet()
+    margin = MARGIN if continuous else 0.0
+    dlp = minimax_lp(spec, tf, N, samples, grid=grid, margin=margin,
+                     stride=STRIDE)
     say(f'solving {dlp.lp.summary()}')
-    sol = solve_lp(dlp.lp, opts.solver_options(), confirm=False)
-    log = [(SearchPoint(opts.intervals, tf, float('nan'),
-                        time.perf_counter() - t_start, sol.algorithm), sol)]
+    session = LPSession(dlp.lp, opts.solver_options(crossover=True),
+                        confirm=False)
+    sol = session.solve()
+    log = [(SearchPoint(N, tf, float('nan'), time.perf_counter() - t_start,
+                        sol.algorithm), sol)]
+    x0 = spec.move.state('start')
+    models = [(*spec.plant.state_space(v), x0) for v in samples]
+    notes = []
+    # the rows left out are added where the profile exceeds its level: at
+    # the samples (the paper's convention) or between them
+    for phase in ('continuous',) if continuous else ('samples',):
+        if not sol.ok:
+            break
+        say(f'limits at every {"time" if phase == "continuous" else "sample"}'
+            ' of every sampled plant')
+        out = solve_lazy(spec, dlp, session, points, models, sol,
+                         continuous=phase == 'continuous')
+        log.append((SearchPoint(N, tf, float('nan'), out.lp_seconds,
+                                f'warm (+{out.added} {phase} points, '
+                                f'{out.rounds} re-solves)'), out.solution))
+        sol = out.solution
+        if sol.ok and not out.converged:
+            return _failure(spec, 'numerical_error',
+                            f'the limits at every {phase[:-1]} still fail '
+                            f'by {out.excess:.2e} of a bound after '
+                            f'{out.rounds} rounds of added points', log,
+                            t_start, dlp)
+        notes.append(f'{out.added} {phase} points in {out.rounds} '
+                     're-solves')
+    note = '; ' + ', '.join(notes) if notes else ''
     solve_seconds = time.perf_counter() - t_start
     if not sol.ok and sol.status != 'time_limit':
-        # Settle infeasibility with an LP that is always feasible: the
-        # smallest widening of eps and the hard limits that admits a
-        # profile.  A positive optimum certifies infeasibility.
-        say('checking feasibility with the relaxed minimax LP')
-        rlp = minimax_lp(spec, tf, opts.intervals, samples, relax=True)
-        rsol = solve_lp(rlp.lp, opts.solver_options())
-        log.append((SearchPoint(opts.intervals, tf, float('nan'),
-                                rsol.seconds, rsol.algorithm), rsol))
-        solve_seconds = time.perf_counter() - t_start
-        widen = float(rsol.x[rlp.scalar]) if rsol.ok else float('nan')
-        hard = [c.name for c in spec.constraints if not c.objective]
-        if rsol.ok and widen > 1e-6:
-            status = 'infeasible'
-            message = (f'infeasible: no profile of N = {opts.intervals} '
-                       f'intervals over tf = {tf:.6g} s keeps the residual '
-                       f'energy of every mode within eps = '
-                       f'{opts.energy_tolerance:g} at all {len(samples)} '
-                       'sampled parameter values'
-                       + (f' while holding {hard}' if hard else '')
-                       + f'; the smallest feasible eps is about '
-                       f'{opts.energy_tolerance * (1 + widen):.3g}'
-                       + (' (with the hard limits widened alike)'
-                          if hard else ''))
-        else:
-            status = 'numerical_error'
-            message = (f'minimax LP: {sol.message}; relaxed LP: '
-                       f'{rsol.message}' + (f' (widening {widen:.2g})'
-                                            if rsol.ok else ''))
-        return DesignResult(status=status, message=message, method='minimax',
-                            spec=spec, final_time=float('nan'),
-                            solve_seconds=solve_seconds,
-                            lp_summary=dlp.lp.summary(), **solve_totals(log))
+        return _settle(spec, sol, log, t_start, dlp, samples, grid, points,
+                       margin, say)
     if not sol.ok:
-        return DesignResult(status='time_limit',
-                            message=f'minimax LP: {sol.message}',
-                            method='minimax', spec=spec,
-                            final_time=float('nan'),
-                            solve_seconds=solve_seconds,
-                            lp_summary=dlp.lp.summary(), **solve_totals(log))
+        return _failure(spec, 'time_limit', f'minimax LP: {sol.message}',
+                        log, t_start, dlp)
     F = float(sol.x[dlp.scalar])
-    raw = Profile(tf / opts.intervals, sol.x[dlp.inputs] * spec.input_limit)
+    raw = Profile(grid.sample_time, dlp.profile_values(sol.x))
     evals = tuple(evaluate(spec, raw, v) for v in samples)
     objective = [c for c in spec.constraints if c.objective]
 
@@ -117,12 +140,15 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
     worst_values = samples[i_worst]
     worst_output = max((evals[i_worst].peaks[c.name] for c in objective),
                        default=float('nan'))
-    error = verify_minimax(spec, raw, samples, F)
+    levels = {c.name: (-F * c.bound, F * c.bound) for c in objective}
+    errors = [verify_minimax(spec, raw, samples, F)]
+    if continuous:
+        errors.append(certify_limits(spec, raw, samples, levels))
+    error = '; '.join(e for e in errors if e)
     status = 'numerical_error' if error else 'optimal'
     message = (f'minimax F = {F:.6g} of the limit at tf = {tf:.6g} s, worst '
-               f'at {worst_values}' if not error else
+               f'at {worst_values}{note}' if not error else
                'the LP answer failed verification: ' + error)
-    levels = {c.name: (-F * c.bound, F * c.bound) for c in objective}
     say('post-processing and evaluation')
     x0 = spec.move.state('start')
     models = [(*spec.plant.state_space(v), x0) for v in samples]
@@ -130,7 +156,52 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
                          dlp, values=worst_values, levels=levels,
                          models=models, objective=F,
                          worst_case_output=worst_output,
-                         worst_case_parameter=worst_values, samples=evals)
+                         worst_case_parameter=worst_values, samples=evals,
+                         certify=(samples, levels),
+                         extra={'limits': opts.limits,
+                                'force_values': grid.count})
 
 
-__all__ = ['parameter_samples', 'minimax_design']
+def _settle(spec, sol, log, t_start, dlp, samples, grid, points, margin,
+            say) -> DesignResult:
+    """
+    Settle a minimax LP reported infeasible with the relaxed LP.
+
+    The smallest widening of eps and the hard limits that admits a
+    profile; a positive optimum certifies infeasibility.
+    """
+    opts = spec.design
+    tf, N = grid.final_time, grid.intervals
+    say('checking feasibility with the relaxed minimax LP')
+    rlp = minimax_lp(spec, tf, N, samples, relax=True, grid=grid,
+                     points=points.for_lp(tf), margin=margin)
+    rsol = solve_lp(rlp.lp, opts.solver_options())
+    log.append((SearchPoint(N, tf, float('nan'), rsol.seconds,
+                            rsol.algorithm), rsol))
+    widen = float(rsol.x[rlp.scalar]) if rsol.ok else float('nan')
+    hard = [c.name for c in spec.constraints if not c.objective]
+    if rsol.ok and widen > 1e-6:
+        return _failure(
+            spec, 'infeasible',
+            f'infeasible: no profile of N = {N} intervals over tf = '
+            f'{tf:.6g} s keeps the residual energy of every mode within eps '
+            f'= {opts.energy_tolerance:g} at all {len(samples)} sampled '
+            'parameter values' + (f' while holding {hard}' if hard else '')
+            + f'; the smallest feasible eps is about '
+            f'{opts.energy_tolerance * (1 + widen):.3g}'
+            + (' (with the hard limits widened alike)' if hard else ''),
+            log, t_start, dlp)
+    return _failure(spec, 'numerical_error',
+                    f'minimax LP: {sol.message}; relaxed LP: {rsol.message}'
+                    + (f' (widening {widen:.2g})' if rsol.ok else ''),
+                    log, t_start, dlp)
+
+
+def _failure(spec, status, message, log, t_start, dlp) -> DesignResult:
+    return DesignResult(status=status, message=message, method='minimax',
+                        spec=spec, final_time=float('nan'),
+                        solve_seconds=time.perf_counter() - t_start,
+                        lp_summary=dlp.lp.summary(), **solve_totals(log))
+
+
+__all__ = ['parameter_samples', 'minimax_grid', 'minimax_design']

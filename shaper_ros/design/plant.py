@@ -15,6 +15,7 @@ The state is ``x = [positions (n), velocities (n)]`` (m, m/s).
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import Iterable, Mapping, Sequence, TYPE_CHECKING
 
@@ -22,7 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import SpecError
-from .validators import (force_vector, link_pattern, number,
+from .validators import (force_vector, label, link_pattern, number,
                          positive_vector, square)
 
 if TYPE_CHECKING:       # spec.py imports this module
@@ -167,7 +168,8 @@ class Plant:
                     value = number(f'{key}.{value_key}', item.get(value_key),
                                    minimum=0.0)
                     between = item.get('between', [idx + 1, idx + 2])
-                    name = str(item.get('name', f'{prefix}{idx + 1}'))
+                    name = label(f'{key}.name',
+                                 item.get('name', f'{prefix}{idx + 1}'))
                 else:
                     value = number(key, item, minimum=0.0)
                     between = [idx + 1, idx + 2]
@@ -342,14 +344,8 @@ class Plant:
         return dA, np.zeros(2 * n)
 
     def modes(self, overrides: Mapping[str, float] | None = None) -> Modes:
-        """Return the undamped, mass-normalized normal modes."""
-        M, _, K = self.matrices(overrides)
-        lam, V = scipy.linalg.eigh(K, M)
-        scale = max(abs(lam).max(), 1e-300)
-        rigid = lam <= _RIGID_TOL * scale
-        lam = np.where(rigid, 0.0, lam)
-        return Modes(frequencies=_frozen(np.sqrt(lam)), shapes=_frozen(V),
-                     rigid=np.array(rigid, dtype=bool))
+        """Compute the undamped, mass-normalized normal modes; cached."""
+        return _modes(self, tuple(sorted(self.values(overrides).items())))
 
     def energy(self, state: np.ndarray, target: np.ndarray,
                overrides: Mapping[str, float] | None = None) -> np.ndarray:
@@ -433,6 +429,20 @@ class Plant:
                 'M': M.tolist(), 'K': K.tolist(), 'C': C.tolist(),
                 'D': self.forcing.tolist(),
                 'parameters': {p.name: p.nominal for p in self.parameters}}
+
+
+@functools.lru_cache(maxsize=64)
+def _modes(plant: Plant, values: tuple) -> Modes:
+    # the designs ask for the same plant's modes at every trial final time
+    M, _, K = plant.matrices(dict(values))
+    lam, V = scipy.linalg.eigh(K, M)
+    scale = max(abs(lam).max(), 1e-300)
+    rigid = lam <= _RIGID_TOL * scale
+    lam = np.where(rigid, 0.0, lam)
+    rigid = np.array(rigid, dtype=bool)
+    rigid.flags.writeable = False
+    return Modes(frequencies=_frozen(np.sqrt(lam)), shapes=_frozen(V),
+                 rigid=rigid)
 
 
 def rigid_body_time(spec: DesignSpec) -> float:

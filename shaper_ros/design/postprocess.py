@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .discrete import simulate_samples, zoh
-from .evaluate import evaluate, Evaluation
+from .evaluate import evaluate, Evaluation, profile_states
 from .force_profile import Profile
 from .spec import DesignSpec
 
@@ -154,7 +154,7 @@ def dechatter(spec: DesignSpec, profile: Profile,
     A, B = plant.state_space(values)
     G, H = zoh(A, B, profile.sample_time)
     x0 = spec.move.state('start')
-    X = simulate_samples(G, H, profile.values, x0)
+    X = profile_states(plant, profile, values, x0)
     found = []
     skipped: list[str] = []
     for c in spec.constraints:

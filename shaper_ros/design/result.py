@@ -12,7 +12,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .checks import postprocess_refusal
+from .checks import certify_limits, postprocess_refusal
 from .evaluate import evaluate, Evaluation
 from .force_profile import Profile
 from .formulation import DesignLP
@@ -135,7 +135,9 @@ class DesignResult:
 
     @property
     def intervals(self) -> int:
-        """N."""
+        """N of the profile (of the spec when there is none)."""
+        if self.raw_profile is not None:
+            return self.raw_profile.intervals
         return self.spec.design.intervals
 
     @property
@@ -237,6 +239,7 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                   values: Mapping[str, float] | None = None,
                   levels: Mapping[str, tuple[float, float]] | None = None,
                   models: Sequence | None = None,
+                  certify: tuple | None = None,
                   **fields) -> DesignResult:
     """
     Post-process, evaluate and wrap a designed profile.
@@ -259,6 +262,10 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
         The last (finest) LP, for the report.
     values, levels, models : optional
         Passed to :func:`~shaper_ros.design.postprocess.dechatter`.
+    certify : (samples, levels), optional
+        The plants and levels the continuous-time certificate of a
+        post-processed profile runs on (default: the nominal plant and
+        the limits).
     **fields
         Further DesignResult fields.
 
@@ -275,6 +282,10 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                          models=models)
         if dech.arcs:
             refusal = postprocess_refusal(spec, dech)
+            if not refusal and spec.design.limits == 'continuous':
+                # the delivered profile must hold the certificate too
+                refusal = certify_limits(spec, dech.profile,
+                                         *(certify or ((None,), None)))
             if refusal:
                 dech = replace(dech, message=dech.message +
                                f'; not delivered: {refusal}')

@@ -38,6 +38,9 @@ INTERVALS_PER_RADIAN = 1.5
 # change of log tf* between levels below which it applies.
 CONVERGENCE_ORDER = 1.3
 ASYMPTOTIC_CHANGE = 1e-3
+# The search gives up this far (in log tf) from its start without a
+# crossing of gamma = 1.
+GIVE_UP = 12.0
 
 
 @dataclass
@@ -211,9 +214,86 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
             s = s0 - tol / 3
             continue
         s = next_trial(lo, hi, slope, tol, stalled)
-        if lo is None and s > s0 + 12 or hi is None and s < s0 - 12:
+        # give up 12 (a factor e^12 in tf) from the start: upward while
+        # every trial was infeasible, downward while every one was feasible
+        if (hi is None and s > s0 + GIVE_UP) or \
+                (lo is None and s < s0 - GIVE_UP):
             break
     return Bracket(lo, hi, slope, None)
+
+
+def integer_bracket(gamma: Gamma, n0: int, slope: float,
+                    max_evals: int = 40, n_max: int = 200000
+                    ) -> tuple[tuple | None, tuple | None, Any]:
+    """
+    Find the smallest integer n with gamma(n) >= 1, given gamma(n0).
+
+    For a fixed sample time the final time is n Ts; feasibility is
+    monotone in n (a feasible profile of n samples, preceded by a sample
+    at rest, is one of n + 1).  Secant steps on log gamma against log n,
+    then bisection, until ``hi = lo + 1``.
+
+    Parameters
+    ----------
+    gamma : callable
+        ``gamma(n) -> (gamma, ok, payload)``.
+    n0 : int
+        First n to try (>= 1).
+    slope : float
+        Estimate of d log gamma / d log n (> 0).
+    max_evals : int
+        Most evaluations.
+    n_max : int
+        Largest n tried.
+
+    Returns
+    -------
+    lo, hi : (n, gamma, payload) or None
+        Largest infeasible and smallest feasible n found; hi = lo + 1 on
+        success.
+    failure : Any
+        None, or the payload of an evaluation that failed.
+
+    """
+    lo = hi = None
+    n = max(int(n0), 1)
+    widths: list[int] = []
+    for _ in range(max_evals):
+        value, ok, payload = gamma(n)
+        if not ok:
+            return lo, hi, payload
+        if value >= 1.0:
+            hi = (n, value, payload) if hi is None or n < hi[0] else hi
+        else:
+            lo = (n, value, payload) if lo is None or n > lo[0] else lo
+        if lo is not None and hi is not None:
+            width = hi[0] - lo[0]
+            if width <= 1:
+                return lo, hi, None
+            widths.append(width)
+            gl, gh = math.log(max(lo[1], 1e-300)), math.log(hi[1])
+            sl, sh = math.log(lo[0]), math.log(hi[0])
+            if gh > gl and not (len(widths) >= 3
+                                and widths[-1] > widths[-3] // 2):
+                # just above the secant root: one more trial may close it
+                m = int(math.ceil(math.exp(sl - gl * (sh - sl) / (gh - gl))
+                                  + 1e-9))
+            else:
+                m = (lo[0] + hi[0]) // 2
+            n = min(max(m, lo[0] + 1), hi[0] - 1)
+            continue
+        point = lo if hi is None else hi
+        if (hi is None and point[0] >= n_max) or \
+                (lo is None and point[0] <= 1):
+            break
+        g = math.log(max(point[1], 1e-300))
+        m = point[0] * math.exp(min(max(-g / slope, -1.0), 1.0))
+        if hi is None:
+            n = max(int(math.ceil(m * (1 + 1e-6))), point[0] + 1)
+        else:
+            n = min(int(math.floor(m * (1 - 1e-6))), point[0] - 1)
+        n = min(max(n, 1), n_max)
+    return lo, hi, None
 
 
 def predict_root(roots: Sequence[tuple[int, float]], n: int,
@@ -292,4 +372,5 @@ def resolution_levels(intervals: int, omega: float, guess: float
 
 
 __all__ = ['Gamma', 'TrialPoint', 'Bracket', 'secant_root', 'next_trial',
-           'bracket', 'predict_root', 'resolution_levels']
+           'bracket', 'integer_bracket', 'predict_root', 'resolution_levels',
+           'GIVE_UP']

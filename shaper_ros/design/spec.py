@@ -10,27 +10,25 @@ raises :class:`SpecError` naming the key, the expectation and the value.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
+from . import budget
 from .errors import SpecError
-from .lp import SolverOptions
+from .options import (design_options, DesignOptions, LIMITS, METHODS,
+                      SOLVERS)
 from .plain_data import plain
 from .plant import Plant
-from .validators import integer, number, vector
+from .spec_file import load_spec  # re-exported; it calls spec_from_dict
+from .validators import (at_most, file_stem, integer, label, number,
+                         plain_tree, vector)
 
-METHODS = ('time_optimal', 'robust', 'minimax')
-SOLVERS = ('auto', 'simplex', 'ipm')
 
 _TOP_KEYS = {'name', 'plant', 'move', 'input_limit', 'constraints', 'design',
              'uncertainty', 'evaluation'}
 _CHAIN_KEYS = {'masses', 'springs', 'dampers', 'force_on'}
 _MATRIX_KEYS = {'M', 'K', 'C', 'D'}
-_DESIGN_KEYS = {'method', 'intervals', 'final_time', 'energy_tolerance',
-                'pseudo_spring', 'polygon_sides', 'time_tolerance',
-                'oversample', 'postprocess', 'solver', 'time_limit'}
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,60 +108,6 @@ class Uncertainty:
         return np.linspace(self.low, self.high, count or self.samples)
 
 
-@dataclass(frozen=True)
-class DesignOptions:
-    """
-    How to design: method and numerics.
-
-    Attributes
-    ----------
-    method : str
-        ``time_optimal``, ``robust`` or ``minimax``.
-    intervals : int
-        Number N of zero-order-hold intervals.
-    final_time : float or None
-        Maneuver duration N Ts (s); required for minimax, ignored otherwise.
-    energy_tolerance : float
-        Minimax: bound eps on the square root of each mode's residual
-        energy, sqrt(J).
-    pseudo_spring : float
-        Minimax: pseudo-spring kp of the rigid-body modes (1/s^2 on
-        mass-normalized coordinates).
-    polygon_sides : int
-        Sides of the polygon inscribed in each mode's energy circle (4 is
-        the paper's).
-    time_tolerance : float
-        Relative width of the final-time bracket of the tf search.
-    oversample : int
-        Output limits are imposed at this many points per interval
-        (1: at the samples, as in the paper).
-    postprocess : bool
-        Replace chattering on active limits by the holding input.
-    solver : str
-        ``auto``, ``simplex`` or ``ipm`` (HiGHS algorithm for cold solves).
-    time_limit : float
-        Wall-clock limit per LP solve (s).
-
-    """
-
-    method: str = 'time_optimal'
-    intervals: int = 500
-    final_time: float | None = None
-    energy_tolerance: float = 0.03
-    pseudo_spring: float = 0.7
-    polygon_sides: int = 4
-    time_tolerance: float = 2e-5
-    oversample: int = 1
-    postprocess: bool = True
-    solver: str = 'auto'
-    time_limit: float = 120.0
-
-    def solver_options(self, crossover: bool = False) -> SolverOptions:
-        """Return the HiGHS options of the design's LP solves."""
-        return SolverOptions(algorithm=self.solver,
-                             time_limit=self.time_limit, crossover=crossover)
-
-
 @dataclass(frozen=True, eq=False)
 class DesignSpec:
     """
@@ -199,7 +143,13 @@ class DesignSpec:
     def with_design(self, **changes: Any) -> 'DesignSpec':
         """Return a copy with some design options changed (re-validated)."""
         data = dict(self.source)
-        data['design'] = {**data.get('design', {}), **changes}
+        design = dict(data.get('design', {}))
+        # N and Ts are alternatives: setting one drops the other
+        for key, other in (('intervals', 'sample_time'),
+                           ('sample_time', 'intervals')):
+            if changes.get(key) is not None:
+                design.pop(other, None)
+        data['design'] = {**design, **changes}
         return spec_from_dict(data)
 
     def to_dict(self) -> dict:
@@ -207,38 +157,11 @@ class DesignSpec:
         return plain(self.source)
 
 
-def load_spec(path: str | Path) -> DesignSpec:
-    """
-    Read and validate a YAML design spec file.
-
-    Raises
-    ------
-    SpecError
-        If the file is not valid YAML or the spec is malformed.
-
-    """
-    import yaml
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SpecError('file', 'a readable YAML file', str(path),
-                        detail=exc.strerror) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SpecError('file', 'valid YAML', str(path),
-                        detail=str(exc).splitlines()[0]) from None
-    data = {} if data is None else data
-    if isinstance(data, Mapping) and 'name' not in data:
-        data = {**data, 'name': path.stem}
-    return spec_from_dict(data)
-
-
 def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
     """Validate plain data (as parsed from YAML) into a DesignSpec."""
     if not isinstance(data, Mapping):
         raise SpecError('spec', 'a mapping with plant, move, ...', data)
+    plain_tree('', data)
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
         raise SpecError('spec', f'only the keys {sorted(_TOP_KEYS)}', unknown)
@@ -247,20 +170,23 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
             raise SpecError(key, 'a value (required key)', None)
     plant = plant_from_data(data['plant'])
     move = _move(data['move'], plant)
-    u_max = number('input_limit', data['input_limit'], positive=True)
+    u_max = number('input_limit', data['input_limit'], positive=True,
+                   within=(budget.MIN_MAGNITUDE, budget.MAX_MAGNITUDE))
     constraints = _constraints(data.get('constraints', []), plant)
     uncertainty = _uncertainty(data.get('uncertainty'), plant)
-    design = _design(data.get('design', {}), plant, uncertainty)
+    design = design_options(data.get('design', {}), uncertainty,
+                            plant.rigid_body_time(move.end - move.start,
+                                                  u_max))
     evaluation = data.get('evaluation') or {}
     if not isinstance(evaluation, Mapping) or set(evaluation) - {
             'sweep_points'}:
         raise SpecError('evaluation', 'a mapping with sweep_points',
                         evaluation)
     sweep_points = integer('evaluation.sweep_points',
-                           evaluation.get('sweep_points', 61), 2)
-    name = data.get('name', 'design')
-    if not isinstance(name, str) or not name:
-        raise SpecError('name', 'a non-empty string', name)
+                           evaluation.get('sweep_points', 61), 2,
+                           budget.MAX_SWEEP_POINTS)
+    name = file_stem('name', data.get('name', 'design'))
+    budget.check_spec(plant, constraints, uncertainty, design)
     source = _normalized(data)
     return DesignSpec(plant=plant, move=move, input_limit=u_max,
                       constraints=constraints, design=design,
@@ -274,6 +200,7 @@ def plant_from_data(data: Any) -> Plant:
     if not isinstance(data, Mapping):
         raise SpecError('plant', 'a mapping {masses, springs, dampers, '
                         'force_on} or {M, K, C, D}', data)
+    plain_tree('plant', data)
     keys = set(data)
     if keys & _CHAIN_KEYS and keys & _MATRIX_KEYS:
         raise SpecError('plant', 'either chain keys (masses, springs, '
@@ -288,8 +215,8 @@ def plant_from_data(data: Any) -> Plant:
             if key not in data:
                 raise SpecError(f'plant.{key}', 'a matrix (required key)',
                                 None)
-        return Plant.from_matrices(data['M'], data['K'], data.get('C'),
-                                   data.get('D'))
+        return budget.representable(Plant.from_matrices(
+            data['M'], data['K'], data.get('C'), data.get('D')), 'plant.M')
     unknown = sorted(keys - _CHAIN_KEYS)
     if unknown:
         raise SpecError('plant', f'only the keys {sorted(_CHAIN_KEYS)}',
@@ -301,8 +228,12 @@ def plant_from_data(data: Any) -> Plant:
         value = data.get(key, [])
         if value is not None and not isinstance(value, (list, tuple)):
             raise SpecError(f'plant.{key}', 'a list', value)
-    return Plant.chain(data['masses'], data.get('springs') or [],
-                       data.get('dampers') or [], data.get('force_on', 1))
+    at_most('plant', [*(data.get('springs') or ()),
+                      *(data.get('dampers') or ())],
+            budget.MAX_LINKS, 'springs and dampers')
+    return budget.representable(Plant.chain(
+        data['masses'], data.get('springs') or [], data.get('dampers') or [],
+        data.get('force_on', 1)), 'plant.masses')
 
 
 def _move(data: Any, plant: Plant) -> Move:
@@ -327,6 +258,7 @@ def _constraints(data: Any, plant: Plant) -> tuple[OutputLimit, ...]:
         return ()
     if not isinstance(data, (list, tuple)):
         raise SpecError('constraints', 'a list of {output, limit}', data)
+    at_most('constraints', data, budget.MAX_CONSTRAINTS, 'output limits')
     out = []
     r = plant.state_dim
     for i, item in enumerate(data):
@@ -359,9 +291,7 @@ def _constraints(data: Any, plant: Plant) -> tuple[OutputLimit, ...]:
         objective = item.get('objective', True)
         if not isinstance(objective, bool):
             raise SpecError(f'{key}.objective', 'true or false', objective)
-        name = item.get('name', f'output{i + 1}')
-        if not isinstance(name, str) or not name:
-            raise SpecError(f'{key}.name', 'a non-empty string', name)
+        name = label(f'{key}.name', item.get('name', f'output{i + 1}'))
         out.append(OutputLimit(name=name, row=row, lower=lower, upper=upper,
                                objective=objective))
     names = [c.name for c in out]
@@ -378,6 +308,7 @@ def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
     if not isinstance(items, (list, tuple)):
         raise SpecError('uncertainty', 'a mapping {parameter, low, high, '
                         'samples} or a list of them', data)
+    at_most('uncertainty', items, budget.MAX_UNCERTAIN, 'parameters')
     out = []
     for i, item in enumerate(items):
         key = 'uncertainty' if isinstance(data, Mapping) \
@@ -402,67 +333,16 @@ def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
         if not low <= nominal <= high:
             raise SpecError(f'{key}', f'a range containing the nominal '
                             f'{name} = {nominal:g}', [low, high])
-        samples = integer(f'{key}.samples', item.get('samples', 5), 1)
+        if high > budget.MAX_RATIO * nominal:
+            raise SpecError(f'{key}.high', f'at most {budget.MAX_RATIO:g} '
+                            f'times the nominal {name}', high)
+        samples = integer(f'{key}.samples', item.get('samples', 5), 1,
+                          budget.MAX_SAMPLES)
         out.append(Uncertainty(name, low, high, samples))
     names = [u.parameter for u in out]
     if len(set(names)) != len(names):
         raise SpecError('uncertainty', 'each parameter once', names)
     return tuple(out)
-
-
-def _design(data: Any, plant: Plant,
-            uncertainty: Sequence[Uncertainty]) -> DesignOptions:
-    if not isinstance(data, Mapping):
-        raise SpecError('design', 'a mapping {method, intervals, ...}', data)
-    unknown = sorted(set(data) - _DESIGN_KEYS)
-    if unknown:
-        raise SpecError('design', f'keys among {sorted(_DESIGN_KEYS)}',
-                        unknown)
-    d = DesignOptions()
-    method = data.get('method', d.method)
-    if method not in METHODS:
-        raise SpecError('design.method', ' | '.join(METHODS), method)
-    intervals = integer('design.intervals', data.get('intervals',
-                                                     d.intervals), 10,
-                        200000)
-    final_time = data.get('final_time')
-    if final_time is not None:
-        final_time = number('design.final_time', final_time, positive=True)
-    if method == 'minimax' and final_time is None:
-        raise SpecError('design.final_time', 'a positive duration in s '
-                        '(required by the minimax design)', None)
-    if method in ('robust', 'minimax') and not uncertainty:
-        raise SpecError('uncertainty', 'an uncertain parameter (required by '
-                        f'the {method} design)', None)
-    solver = data.get('solver', d.solver)
-    if solver not in SOLVERS:
-        raise SpecError('design.solver', ' | '.join(SOLVERS), solver)
-    postprocess = data.get('postprocess', d.postprocess)
-    if not isinstance(postprocess, bool):
-        raise SpecError('design.postprocess', 'true or false', postprocess)
-    tol = number('design.time_tolerance',
-                 data.get('time_tolerance', d.time_tolerance), positive=True)
-    if tol > 0.01:
-        raise SpecError('design.time_tolerance', 'a relative tolerance '
-                        '<= 0.01', tol)
-    return DesignOptions(
-        method=method, intervals=intervals, final_time=final_time,
-        energy_tolerance=number('design.energy_tolerance',
-                                data.get('energy_tolerance',
-                                         d.energy_tolerance), positive=True),
-        pseudo_spring=number('design.pseudo_spring',
-                             data.get('pseudo_spring', d.pseudo_spring),
-                             positive=True),
-        polygon_sides=integer('design.polygon_sides',
-                              data.get('polygon_sides', d.polygon_sides),
-                              3, 64),
-        time_tolerance=tol,
-        oversample=integer('design.oversample',
-                           data.get('oversample', d.oversample), 1, 64),
-        postprocess=postprocess, solver=solver,
-        time_limit=number('design.time_limit',
-                          data.get('time_limit', d.time_limit),
-                          positive=True))
 
 
 # -- normalized plain data ------------------------------------------------------
@@ -476,4 +356,4 @@ def _normalized(data: Mapping[str, Any]) -> dict:
 
 __all__ = ['DesignSpec', 'DesignOptions', 'Move', 'OutputLimit',
            'Uncertainty', 'load_spec', 'spec_from_dict', 'plant_from_data',
-           'METHODS', 'SOLVERS']
+           'METHODS', 'SOLVERS', 'LIMITS']

@@ -17,7 +17,9 @@ constraints.names              constraints[i].name
 constraints.outputs            constraints[i].output, concatenated rows
 constraints.limits             constraints[i].limit (symmetric)
 constraints.objective          constraints[i].objective (empty: all true)
-design.*                       design: {...}; final_time 0 means unset
+design.*                       design: {...}; final_time and sample_time 0
+                               mean unset (a set sample_time replaces
+                               intervals)
 uncertainty.parameter, .low,   uncertainty (parameter '' means none)
 .high, .samples
 =============================  =============================================
@@ -41,8 +43,12 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..design.errors import SpecError
+from ..design.budget import MAX_MASSES
+from ..design.errors import cut, SpecError
 from ..design.plain_data import plain
+
+#: Longest reason of a rejected parameter set (characters).
+REASON_LIMIT = 400
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,7 @@ PLANT_PARAMETERS: tuple[ParamInfo, ...] = (
     _p('plant.dampers', [], 'double_array',
        'chain dampers between neighbours (N s/m), named c1, c2, ...'),
     _p('plant.force_on', 1, 'integer', 'mass the force acts on (1-based)',
-       1, 1000),
+       1, MAX_MASSES),
     _p('plant.M', [], 'double_array',
        'full mass matrix, row-major (kg); if set, M/K/C/D replace the chain'),
     _p('plant.K', [], 'double_array', 'full stiffness matrix, row-major '
@@ -114,6 +120,12 @@ SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
     _p('design.intervals', 500, 'integer', 'ZOH intervals N', 10, 200000),
     _p('design.final_time', 0.0, 'double',
        'minimax maneuver time N Ts (s); 0: unset', 0.0, 1e6),
+    _p('design.sample_time', 0.0, 'double',
+       "the controller's step Ts (s): the search runs over N, tf = N Ts "
+       '(replaces design.intervals); 0: unset', 0.0, 1e6),
+    _p('design.limits', 'continuous', 'string',
+       'continuous (limits certified at every time) | samples (the '
+       "paper's convention)"),
     _p('design.energy_tolerance', 0.03, 'double',
        'minimax: eps on sqrt(mode residual energy) (sqrt J)', 1e-12, 1e6),
     _p('design.pseudo_spring', 0.7, 'double',
@@ -223,6 +235,11 @@ def spec_data(p: Mapping[str, Any], name: str = 'shaper') -> dict:
     design = {k.split('.', 1)[1]: p[k] for k in p if k.startswith('design.')}
     if not design.get('final_time'):
         design.pop('final_time', None)
+    # Ts and N are alternatives: a set Ts replaces N
+    if design.get('sample_time'):
+        design.pop('intervals', None)
+    else:
+        design.pop('sample_time', None)
     data = {'name': name, 'plant': plant,
             'move': {'from': list(p['move.from']), 'to': list(p['move.to'])},
             'input_limit': p['input_limit'], 'constraints': constraints,
@@ -351,6 +368,7 @@ def declare(node: Node, infos: Iterable[ParamInfo]) -> None:
 
     """
     for info in infos:
+        _coerce_override(node, info)
         desc = ParameterDescriptor(description=info.description)
         if info.kind == 'double' and info.low is not None:
             desc.floating_point_range = [FloatingPointRange(
@@ -372,6 +390,29 @@ def declare(node: Node, infos: Iterable[ParamInfo]) -> None:
             if info.kind == 'double_array':
                 default = [float(v) for v in default]
             node.declare_parameter(info.name, default, desc)
+
+
+def _coerce_override(node: Node, info: ParamInfo) -> None:
+    """
+    Convert an integer start-up override of a double parameter.
+
+    rclpy takes an override as it was parsed (``-p publish_rate:=100`` is an
+    integer) and refuses it for a double; a later set is converted by
+    :func:`coerce_numbers`, so the start-up value is too.  rclpy keeps the
+    overrides in the node's ``_parameter_overrides`` (a dict by name).
+    """
+    overrides = getattr(node, '_parameter_overrides', None)
+    given = overrides.get(info.name) if isinstance(overrides, dict) else None
+    if given is None:
+        return
+    if info.kind == 'double' and given.type_ == Parameter.Type.INTEGER:
+        overrides[info.name] = Parameter(info.name, Parameter.Type.DOUBLE,
+                                         float(given.value))
+    elif info.kind == 'double_array' and \
+            given.type_ == Parameter.Type.INTEGER_ARRAY:
+        overrides[info.name] = Parameter(
+            info.name, Parameter.Type.DOUBLE_ARRAY,
+            [float(v) for v in given.value])
 
 
 def coerce_numbers(node: Node) -> Callable[[list], list]:
@@ -418,8 +459,9 @@ def values(node: Node, names: Iterable[str]) -> dict:
 
 
 def reject(reason: str) -> SetParametersResult:
-    """Return a failed SetParametersResult."""
-    return SetParametersResult(successful=False, reason=reason)
+    """Return a failed SetParametersResult (reason cut to a readable line)."""
+    return SetParametersResult(successful=False,
+                               reason=cut(reason, REASON_LIMIT))
 
 
 def accept() -> SetParametersResult:

@@ -26,12 +26,26 @@ class PeriodicThread:
         Called with no arguments.
     name : str
         Thread name.
+    alive : callable, optional
+        Returns whether the node's context is still up (default
+        ``rclpy.ok``); a failing tick ends the thread once it is not.
+    on_error : callable, optional
+        Called with the exception of a failing tick while the context is
+        up (at most once per :attr:`ERROR_INTERVAL`); the stream goes on.
 
     """
 
+    #: Seconds between two reports of failing ticks.
+    ERROR_INTERVAL = 5.0
+
     def __init__(self, rate: float, function: Callable[[], None],
-                 name: str) -> None:
+                 name: str, alive: Callable[[], bool] | None = None,
+                 on_error: Callable[[Exception], None] | None = None
+                 ) -> None:
         self._function = function
+        self._alive = alive or rclpy.ok
+        self._on_error = on_error
+        self._last_error = -float('inf')
         self._period = 1.0 / rate
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name,
@@ -68,17 +82,31 @@ class PeriodicThread:
                 next_t = time.monotonic()
             try:
                 self._function()
-            except Exception:  # noqa: B902 - a failed tick must not end
-                # the stream; rclpy raises once the context shuts down
-                if not rclpy.ok():
+            except Exception as exc:  # noqa: B902 - a failed tick must not
+                # end the stream; rclpy raises once the context shuts down
+                if not self._alive():
                     break
+                self._report(exc)
+
+    def _report(self, exc: Exception) -> None:
+        now = time.monotonic()
+        if self._on_error is not None and \
+                now - self._last_error >= self.ERROR_INTERVAL:
+            self._last_error = now
+            try:
+                self._on_error(exc)
+            except Exception:  # noqa: B902 - reporting must not end it
+                pass
 
 
 def run_at(thread: PeriodicThread | None, rate: float,
-           function: Callable[[], None], name: str) -> PeriodicThread:
+           function: Callable[[], None], name: str,
+           alive: Callable[[], bool] | None = None,
+           on_error: Callable[[Exception], None] | None = None
+           ) -> PeriodicThread:
     """Start a :class:`PeriodicThread` at ``rate``, or retune ``thread``."""
     if thread is None:
-        thread = PeriodicThread(rate, function, name)
+        thread = PeriodicThread(rate, function, name, alive, on_error)
         thread.start()
     else:
         thread.set_rate(rate)

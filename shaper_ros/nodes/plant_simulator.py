@@ -15,10 +15,14 @@ mass (N)) and ``deflection`` (std_msgs/Float64, the output ``output . x``),
 and ``~/plant`` (std_msgs/String, latched): the simulated plant as JSON
 (parameters, values, output row), so recordings know which plant ran.
 
-A non-finite force is rejected and counted, never integrated.  With no
-force for ``command_timeout`` seconds the force drops to zero (warning).
-Service ``~/reset`` (std_srvs/Trigger) returns the plant to rest at
-``initial_position``.
+A force that is not finite or beyond ``max_force`` is rejected and
+counted, never integrated; a force never acts before the last reset nor
+more than ``command_timeout`` before it arrived (see :mod:`.force_input`);
+the state is checked after every update and reset (error) should it ever
+leave the finite range.  With no force for ``command_timeout`` seconds the
+force drops to zero (warning).  Service ``~/reset`` (std_srvs/Trigger)
+returns the plant to rest at ``initial_position`` and reports the forces
+integrated, rejected and lost since the last reset.
 """
 
 from __future__ import annotations
@@ -34,13 +38,16 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from . import parameters
+from .force_input import (APPLIED, CLAMPED, ForceIntegrator, MAX_STATE,
+                          NON_FINITE, SequenceGaps)
 from .parameters import ParamInfo, plant_data, PLANT_PARAMETERS
 from .periodic import run_at
 from .rclpy_compat import PolledGroup, take_all
 from .runtime import spin
+from .value_checks import check_value
 from .. import interface
 from ..design.discrete import Propagator
-from ..design.errors import SpecError
+from ..design.errors import cut, SpecError
 from ..design.spec import plant_from_data
 
 SIM_PARAMETERS = (
@@ -55,8 +62,13 @@ SIM_PARAMETERS = (
               'seconds without force before it drops to zero', 1e-3, 1e6),
     ParamInfo('use_source_timestamps', True, 'bool',
               'apply a force at its send time (else at reception)'),
+    ParamInfo('max_force', 1e6, 'double',
+              'largest |force| integrated (N); beyond it a force is rejected',
+              1e-9, 1e12),
 )
 PLANT_NAMES = tuple(p.name for p in PLANT_PARAMETERS)
+MODEL_NAMES = PLANT_NAMES + ('output', 'initial_position')
+CHECKED_NAMES = MODEL_NAMES + ('max_force',)
 
 
 def finite(values: Sequence[float]) -> bool:
@@ -66,12 +78,40 @@ def finite(values: Sequence[float]) -> bool:
 
 
 def build_plant(values: dict):
-    """Return the Plant of the plant.* parameter values (SpecError if bad)."""
-    return plant_from_data(plant_data(values))
+    """
+    Return the Plant of the plant.* parameter values.
+
+    Raises
+    ------
+    SpecError
+        If the values are bad, or the plant's exact steps are not finite.
+
+    """
+    plant = plant_from_data(plant_data(values))
+    propagator = Propagator(*plant.state_space())
+    for dt in (1e-4, 1.0):
+        G, H = propagator.step(dt)
+        if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
+            raise SpecError('plant', 'a plant whose exact steps are finite',
+                            plant.values())
+    return plant
 
 
 class PlantSimulator(Node):
-    """Exact simulation of a linear mass-spring-damper plant."""
+    """
+    Exact simulation of a linear mass-spring-damper plant.
+
+    Attributes
+    ----------
+    received : int
+        Forces integrated since the last reset.
+    rejected : int
+        Forces rejected since the last reset (non-finite or beyond
+        ``max_force``).
+    skipped : int
+        Sequence gaps (lost forces), counted per publisher.
+
+    """
 
     def __init__(self, node_name: str = 'plant_simulator', **kwargs) -> None:
         super().__init__(node_name, **kwargs)
@@ -79,22 +119,31 @@ class PlantSimulator(Node):
         self._declaring = True
         parameters.declare(self, PLANT_PARAMETERS + SIM_PARAMETERS)
         self._declaring = False
+        # the start-up values (overrides, params file) pass the same checks
+        # as a later set; a SpecError here makes the program exit 2
+        try:
+            current = parameters.values(self, CHECKED_NAMES)
+            for name, value in current.items():
+                check_value(name, value)
+            plant, self._row, self._x0 = self._model(current)
+        except BaseException:
+            super().destroy_node()
+            raise
         self.add_pre_set_parameters_callback(parameters.coerce_numbers(self))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._applied)
 
-        self._plant = build_plant(parameters.values(self, PLANT_NAMES))
-        self._propagator = Propagator(*self._plant.state_space())
+        self._plant = plant
         self._settings()
-        self._row = self._output_row(self._plant, self._param('output'))
-        self._x0 = self._initial(self._plant,
-                                 self._param('initial_position'))
-        self.rejected = 0
-        self.received = 0
-        self.skipped = 0
-        self._last_seq = None
+        self.received = self.rejected = self.skipped = 0
+        self._non_finite = self._too_large = self._clamped = 0
+        self._resets_seen = 0
+        self._gaps = SequenceGaps()
+        self._sim = ForceIntegrator(Propagator(*plant.state_space()),
+                                    self._x0, self._clock_ns(),
+                                    self._max_force, self._timeout_ns)
+        self._last_cmd = self._sim.t
         self._timed_out = False
-        self._reset_state()
 
         self._joint_pub = self.create_publisher(
             JointState, interface.JOINT_STATES, interface.STREAM)
@@ -145,43 +194,60 @@ class PlantSimulator(Node):
                             'unstretched)', position)
         return np.concatenate([np.array(position, float), np.zeros(n)])
 
+    def _model(self, values: dict):
+        """Return (plant, output row, rest state) of parameter values."""
+        plant = build_plant({k: values[k] for k in PLANT_NAMES})
+        return (plant, self._output_row(plant, values['output']),
+                self._initial(plant, values['initial_position']))
+
     def _validate(self, params: list):
         if self._declaring:
             return parameters.accept()
-        changed = {p.name: parameters.parameter_value(p.value)
-                   for p in params}
-        current = parameters.values(self, PLANT_NAMES + ('output',
-                                                         'initial_position'))
-        current.update(changed)
         try:
-            plant = build_plant({k: current[k] for k in PLANT_NAMES})
-            self._output_row(plant, current['output'])
-            self._initial(plant, current['initial_position'])
+            changed = {p.name: parameters.parameter_value(p.value)
+                       for p in params}
+            for name, value in changed.items():
+                check_value(name, value)
+            if set(changed) & set(MODEL_NAMES):
+                current = parameters.values(self, MODEL_NAMES)
+                current.update(changed)
+                self._model(current)
         except SpecError as exc:
             return parameters.reject(str(exc))
+        except Exception as exc:  # noqa: B902 - a set must never crash us
+            return parameters.reject(f'{type(exc).__name__}: {exc}')
         return parameters.accept()
 
     def _applied(self, params: list) -> None:
-        names = {p.name for p in params}
-        if names & set(PLANT_NAMES + ('output', 'initial_position')):
-            plant = build_plant(parameters.values(self, PLANT_NAMES))
+        try:
+            self._apply({p.name for p in params})
+        except Exception as exc:  # noqa: B902 - a set must never crash us
+            self.get_logger().error(cut(
+                f'applying {sorted(p.name for p in params)} failed: '
+                f'{type(exc).__name__}: {exc}', 300))
+
+    def _apply(self, names: set) -> None:
+        self._settings()
+        if names & set(MODEL_NAMES):
+            plant, row, x0 = self._model(parameters.values(self,
+                                                           MODEL_NAMES))
             with self._lock:
                 same = plant.n == self._plant.n
-                self._propagate(self._clock_ns())
-                self._plant = plant
-                self._propagator = Propagator(*plant.state_space())
-                self._row = self._output_row(plant, self._param('output'))
-                self._x0 = self._initial(plant,
-                                         self._param('initial_position'))
+                now = self._clock_ns()
+                self._plant, self._row, self._x0 = plant, row, x0
+                self._sim.set_model(Propagator(*plant.state_space()), x0,
+                                    now)
                 if not same:
-                    self._reset_state()
-            self.get_logger().info(
+                    self._sim.reset(x0, now)
+            self.get_logger().info(cut(
                 f'plant parameters changed: {plant.values()}'
-                + ('' if same else '; state reset (new size)'))
+                + ('' if same else '; state reset (new size)'), 300))
             self._publish_plant()
+        with self._lock:
+            self._sim.max_force = self._max_force
+            self._sim.horizon_ns = self._timeout_ns
         if 'publish_rate' in names:
             self._make_timer()
-        self._settings()
 
     def _settings(self) -> None:
         # read per message and per tick: cached, not fetched each time
@@ -189,6 +255,7 @@ class PlantSimulator(Node):
             self.get_parameter('use_source_timestamps').value)
         self._timeout_ns = int(
             float(self.get_parameter('command_timeout').value) * 1e9)
+        self._max_force = float(self.get_parameter('max_force').value)
 
     def _publish_plant(self) -> None:
         """Publish the simulated plant (latched), so a recording knows it."""
@@ -203,70 +270,66 @@ class PlantSimulator(Node):
     def _make_timer(self) -> None:
         self._timer = run_at(
             self._timer, float(self.get_parameter('publish_rate').value),
-            self._tick, 'states')
+            self._tick, 'states', alive=self.context.ok,
+            on_error=lambda exc: self.get_logger().error(cut(
+                f'state tick failed: {type(exc).__name__}: {exc}', 300)))
 
     # -- integration ------------------------------------------------------------
     def _clock_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _reset_state(self) -> None:
-        with self._lock:
-            self._x = self._x0.copy()
-            self._u = 0.0
-            self._t = self._clock_ns()
-            self._last_cmd = self._t
-
-    def _propagate(self, t_ns: int) -> None:
-        """Advance the state to ``t_ns`` under the force in effect."""
-        dt_ns = t_ns - self._t
-        if dt_ns <= 0:
-            return
-        G, H = self._step(dt_ns)
-        self._x = G @ self._x + H * self._u
-        self._t = t_ns
-
-    def _step(self, dt_ns: int):
-        return self._propagator.step(dt_ns * 1e-9)
-
     def _on_force(self, msg: Float64, info) -> None:
         value = msg.data
         now = self._clock_ns()
-        if not math.isfinite(value):
-            with self._lock:
-                self.rejected += 1
-                count = self.rejected
-            self.get_logger().warning(
-                f'rejected non-finite force {value!r} ({count} so far); '
-                'holding the previous force', throttle_duration_sec=1.0)
-            return
+        if not isinstance(info, dict):
+            info = {}
         stamp = now
-        if info is not None and self._use_source:
-            src = info.get('source_timestamp') if isinstance(info, dict) \
-                else getattr(info, 'source_timestamp', None)
-            if src:
-                stamp = min(int(src), now)
-        seq = info.get('publication_sequence_number') \
-            if isinstance(info, dict) else None
+        src = info.get('source_timestamp')
+        if self._use_source and isinstance(src, int) and src > 0:
+            stamp = src
         with self._lock:
-            self.received += 1
-            if seq is not None and self._last_seq is not None and \
-                    seq > self._last_seq + 1:
-                # with one publisher on the topic this counts lost forces
-                self.skipped += seq - self._last_seq - 1
-            self._last_seq = seq
-            if stamp >= self._t:
-                self._propagate(stamp)
-            else:
-                # the state already went past the send time (a publishing
-                # tick ran while the message was in flight): by linearity
-                # the force change since then adds Gamma(t - stamp) du
-                _, H = self._step(self._t - stamp)
-                self._x = self._x + H * (float(value) - self._u)
-            self._u = float(value)
-            self._last_cmd = now
-            if self._timed_out:
+            self.skipped += self._gaps.add(
+                info.get('publication_sequence_number'))
+            outcome, ok = self._sim.apply(value, stamp, now)
+            if outcome in (APPLIED, CLAMPED):
+                self.received += 1
+                self._last_cmd = now
+                back = self._timed_out
                 self._timed_out = False
-                self.get_logger().info('force commands are back')
+                if outcome == CLAMPED:
+                    self._clamped += 1
+            else:
+                self.rejected += 1
+                if outcome == NON_FINITE:
+                    self._non_finite += 1
+                else:
+                    self._too_large += 1
+            count, limit = self.rejected, self._sim.max_force
+        log = self.get_logger()
+        if outcome == NON_FINITE:
+            log.warning(f'rejected non-finite force {value!r} ({count} '
+                        'rejected so far); holding the previous force',
+                        throttle_duration_sec=1.0)
+        elif outcome not in (APPLIED, CLAMPED):
+            log.warning(f'rejected force {value:g} N beyond max_force '
+                        f'{limit:g} N ({count} rejected so far); holding '
+                        'the previous force', throttle_duration_sec=1.0)
+        else:
+            if outcome == CLAMPED:
+                log.warning(f'force stamped {(now - stamp) * 1e-9:.3g} s '
+                            'before it arrived: applied no earlier than '
+                            'the last reset or command_timeout back',
+                            throttle_duration_sec=5.0)
+            if back:
+                log.info('force commands are back')
+        if not ok:
+            self._state_reset_error()
+
+    def _state_reset_error(self) -> None:
+        self.get_logger().error(
+            f'the simulated state left the finite range (|x| > '
+            f'{MAX_STATE:g}): reset to rest ({self._sim.state_resets} '
+            'time(s) so far)', throttle_duration_sec=1.0)
 
     def _tick(self) -> None:
         for msg, info in take_all(self._force_sub):
@@ -274,17 +337,18 @@ class PlantSimulator(Node):
         now = self._clock_ns()
         warn = False
         with self._lock:
+            resets = self._sim.state_resets
             deadline = self._last_cmd + self._timeout_ns
             if now > deadline and not self._timed_out:
-                self._propagate(deadline)
                 self._timed_out = True
-                warn = self._u != 0.0
-                self._u = 0.0
-            self._propagate(now)
-            x = self._x.copy()
-            u = self._u
-            plant = self._plant
-            row = self._row
+                warn = self._sim.u != 0.0
+                self._sim.drop(deadline)
+            self._sim.propagate(now)
+            x, u = self._sim.x.copy(), self._sim.u
+            reset = self._sim.state_resets != resets
+            plant, row = self._plant, self._row
+        if reset:
+            self._state_reset_error()
         if warn:
             self.get_logger().warning(
                 f'no force for {self._timeout_ns * 1e-9:g} s: force set to '
@@ -301,36 +365,52 @@ class PlantSimulator(Node):
 
     def _on_reset(self, request, response):
         with self._lock:
-            rejected, received = self.rejected, self.received
-            skipped = self.skipped
-            self.rejected = 0
-            self.received = 0
-            self.skipped = 0
+            counts = (self.received, self.rejected, self._non_finite,
+                      self._too_large, self._clamped, self.skipped,
+                      self._sim.state_resets)
+            self.received = self.rejected = self.skipped = 0
+            self._non_finite = self._too_large = self._clamped = 0
+            self._sim.state_resets = 0
             self._timed_out = False
-            self._reset_state()
+            now = self._clock_ns()
+            self._sim.reset(self._x0, now)
+            self._last_cmd = now
+            limit = self._sim.max_force
+            rest = self._x0[:self._plant.n].tolist()
+        received, rejected, non_finite, too_large, clamped, skipped, \
+            resets = counts
         response.success = True
-        response.message = (f'at rest at {self._x0[:self._plant.n].tolist()};'
-                            f' since the last reset {received} force(s) '
-                            f'integrated, {rejected} non-finite force(s) '
-                            f'rejected, {skipped} sequence gap(s)')
+        response.message = cut(
+            f'at rest at {rest}; since the last reset {received} force(s) '
+            f'integrated, {rejected} force(s) rejected ({non_finite} '
+            f'non-finite, {too_large} beyond max_force {limit:g} N), '
+            f'{skipped} sequence gap(s), {clamped} stamped too far back, '
+            f'{resets} state reset(s)', 600)
         return response
 
+    @property
+    def state_resets(self) -> int:
+        """Return how often the state was reset since the last ~/reset."""
+        with self._lock:
+            return self._sim.state_resets
+
     def destroy_node(self) -> None:
-        """Stop the state stream too."""
-        if self._timer is not None:
-            self._timer.stop()
+        """Stop the state stream too (once)."""
+        timer, self._timer = self._timer, None
+        if timer is not None:
+            timer.stop()
         super().destroy_node()
 
     def state(self) -> tuple[float, np.ndarray, float]:
         """Return (time s, state, force) now, propagated."""
         with self._lock:
-            self._propagate(self._clock_ns())
-            return self._t * 1e-9, self._x.copy(), self._u
+            self._sim.propagate(self._clock_ns())
+            return self._sim.t * 1e-9, self._sim.x.copy(), self._sim.u
 
 
 def main(args=None) -> int:
     """Run the plant simulator (``ros2 run shaper_ros plant_simulator``)."""
-    return spin(PlantSimulator, args)
+    return spin(PlantSimulator, args, 'plant_simulator')
 
 
 if __name__ == '__main__':

@@ -11,11 +11,21 @@ latest ``max_chunk_seconds`` after its first message, so a recorder killed
 with SIGKILL loses at most that much; SIGINT and SIGTERM finalize the file.
 Messages are taken by a drain thread, not by the executor (see
 :mod:`.rclpy_compat`).
+
+Failures: an output path that cannot be used is one error line at start
+(see :func:`.runtime.spin`) and exit status 2 (it exists and is not
+empty, or ``compression`` is not known) or 1 (not writable, no space).  A
+write that fails while recording (a full disk, a file size limit) is
+logged as an error at once, the file is cut back to its last complete
+chunk and nothing more is written; the messages that keep coming are
+counted per topic, and at SIGINT/SIGTERM the bag is ended after its last
+complete chunk, the counts are printed and the exit status is 1.
 """
 
 from __future__ import annotations
 
 from datetime import datetime
+import signal
 import sys
 import threading
 
@@ -28,15 +38,16 @@ from .parameters import declare, ParamInfo
 from .periodic import PeriodicThread
 from .rclpy_compat import PolledGroup, take_all
 from .runtime import spin
+from ..design.errors import SpecError
 from ..interface import message_class, TOPICS
-from ..recording import BagWriter, qos_to_dict
+from ..recording import BagWriteError, BagWriter, MessageTypeError, qos_to_dict
 
-#: The package's topics (relative: they resolve at the root).
+#: The package's topics (relative: they resolve in the recorder's namespace).
 DEFAULT_TOPICS = [t.lstrip('/') for t in TOPICS]
 
 RECORDER_PARAMETERS = (
     ParamInfo('topics', DEFAULT_TOPICS, 'string_array',
-              'topics to record (relative names resolve at the root); '
+              'topics to record (relative names resolve in the node namespace); '
               'empty: every topic'),
     ParamInfo('output', '', 'string',
               "bag directory; '': ./shaper_bag_YYYYmmdd_HHMMSS"),
@@ -82,21 +93,36 @@ class Recorder(Node):
         super().__init__(node_name, **kwargs)
         declare(self, RECORDER_PARAMETERS)
         names = list(self.get_parameter('topics').value)
-        self._wanted = {self._absolute(t) for t in names}
+        try:
+            self._wanted = {self._absolute(t) for t in names}
+        except Exception as exc:  # noqa: B902 - rclpy's name exceptions
+            raise SpecError('topics', 'valid ROS topic names', names,
+                            detail=str(exc).splitlines()[0]) from exc
         self._everything = not names
         output = str(self.get_parameter('output').value) or \
             datetime.now().strftime('shaper_bag_%Y%m%d_%H%M%S')
         compression = str(self.get_parameter('compression').value)
-        self.writer = BagWriter(
-            output, compression=compression,
-            max_chunk_seconds=float(
-                self.get_parameter('max_chunk_seconds').value),
-            custom_data={'recorder': 'shaper_recorder'})
+        if compression.lower() not in ('zstd', 'lz4', 'none', ''):
+            raise SpecError('compression', 'one of zstd, lz4, none',
+                            compression)
+        try:
+            self.writer = BagWriter(
+                output, compression=compression,
+                max_chunk_seconds=float(
+                    self.get_parameter('max_chunk_seconds').value),
+                custom_data={'recorder': 'shaper_recorder'},
+                on_error=self.get_logger().error)
+        except FileExistsError as exc:          # a usage error: exit 2
+            raise SpecError('output', 'a new or empty directory', output,
+                            detail=str(exc).rsplit(': ', 1)[-1]) from exc
+        # other OSErrors (not writable, no space) are run-time failures
         self._lock = threading.Lock()
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
         self._group = PolledGroup()
         self._closed = False
+        self._write_failed = False
+        self._rejected: dict[str, int] = {}
         self.get_logger().info(
             f'recording {sorted(self._wanted) if not self._everything else "every topic"} '
             f'to {self.writer.path}')
@@ -111,13 +137,20 @@ class Recorder(Node):
         self._drain_thread.start()
 
     def _absolute(self, topic: str) -> str:
-        return topic if topic.startswith('/') else '/' + topic
+        # relative names follow the node's namespace, as a ROS user expects
+        # of a recorder launched beside the nodes it records
+        return self.resolve_topic_name(topic)
 
     @property
     def topics(self) -> list[str]:
         """Return the topics being recorded."""
         with self._lock:
             return sorted(self._subs)
+
+    @property
+    def failed(self) -> bool:
+        """Tell whether a write went wrong; the bag then holds less than came."""
+        return self.writer.failure is not None
 
     def _discover(self) -> None:
         """Subscribe to wanted topics that have appeared in the graph."""
@@ -146,8 +179,13 @@ class Recorder(Node):
             with self._lock:
                 if self._closed:
                     return
-                self.writer.add_topic(topic, types[0],
-                                      [qos_to_dict(q) for q in offered])
+                try:
+                    self.writer.add_topic(topic, types[0],
+                                          [qos_to_dict(q) for q in offered])
+                except (MessageTypeError, ValueError) as exc:
+                    self._skipped.add(topic)
+                    self.get_logger().warning(f'{topic}: skipped: {exc}')
+                    continue
                 self._subs[topic] = self.create_subscription(
                     cls, topic, lambda *_: None,
                     _subscription_qos(offered), raw=True,
@@ -155,19 +193,42 @@ class Recorder(Node):
             self.get_logger().info(f'recording {topic} ({types[0]})')
 
     def drain(self) -> int:
-        """Write every waiting message; return how many."""
+        """Write every waiting message; return how many were taken."""
         count = 0
         with self._lock:
             if self._closed:
                 return 0
             for topic, sub in self._subs.items():
                 for data, info in take_all(sub):
-                    self.writer.write(topic, data,
-                                      info['received_timestamp'],
-                                      info['source_timestamp'])
                     count += 1
-            self.writer.flush_if_due()
+                    try:
+                        self.writer.write(topic, data,
+                                          info['received_timestamp'],
+                                          info['source_timestamp'])
+                    except BagWriteError as exc:    # counted by the writer
+                        self._report_failure(exc)
+                    except ValueError as exc:       # short data, bad stamps
+                        self._reject(topic, exc)
+            try:
+                self.writer.flush_if_due()
+            except BagWriteError as exc:
+                self._report_failure(exc)
         return count
+
+    def _report_failure(self, exc: BagWriteError) -> None:
+        """Log the first failed write at once (the writer counts the rest)."""
+        if not self._write_failed:
+            self._write_failed = True
+            self.get_logger().error(
+                f'{exc}; recording stopped: the bag ends at its last complete '
+                'chunk, messages from now on are counted as lost (SIGINT ends '
+                'the bag)')
+
+    def _reject(self, topic: str, exc: ValueError) -> None:
+        """Count a message the writer refused; warn once per topic."""
+        if topic not in self._rejected:
+            self.get_logger().warning(f'{topic}: message not recorded: {exc}')
+        self._rejected[topic] = self._rejected.get(topic, 0) + 1
 
     def close(self) -> None:
         """Write what is waiting and finalize the bag."""
@@ -181,14 +242,24 @@ class Recorder(Node):
             if self._closed:
                 return
             self._closed = True
-            self.writer.close()
+            try:
+                self.writer.close()
+                failure = None
+            except BagWriteError as exc:
+                failure = str(exc)
         counts = self.writer.topic_counts
-        text = (f'bag {self.writer.path} closed: {sum(counts.values())} '
-                f'messages {dict(sorted(counts.items()))}')
-        if rclpy.ok():
-            self.get_logger().info(text)
+        text = failure or (f'bag {self.writer.path} closed: '
+                           f'{sum(counts.values())} messages '
+                           f'{dict(sorted(counts.items()))}')
+        if self._rejected:
+            text += (f'; {sum(self._rejected.values())} messages not recorded '
+                     f'(refused by the writer) {dict(sorted(self._rejected.items()))}')
+        if rclpy.ok(context=self.context):
+            log = self.get_logger()
+            (log.error if failure else log.info)(text)
         else:                   # after SIGINT/SIGTERM rosout is gone
-            print(f'[shaper_recorder] {text}', file=sys.stderr, flush=True)
+            print(f'shaper_recorder: {"error: " if failure else ""}{text}',
+                  file=sys.stderr, flush=True)
 
     def destroy_node(self) -> None:
         """Finalize the bag, then destroy the node."""
@@ -197,8 +268,27 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    """Run the recorder (``ros2 run shaper_ros shaper_recorder``)."""
-    return spin(Recorder, args)
+    """
+    Run the recorder (``ros2 run shaper_ros shaper_recorder``).
+
+    Returns
+    -------
+    int
+        0; 1 if a write failed (or the output is not writable); 2 if the
+        output exists or a parameter is bad.
+
+    """
+    if hasattr(signal, 'SIGXFSZ'):
+        # a file size limit (ulimit -f) fails the write (EFBIG), reported,
+        # instead of killing the process before the bag is ended
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    nodes: list[Recorder] = []
+
+    def shaper_recorder(**kwargs) -> Recorder:     # spin names errors so
+        nodes.append(Recorder(**kwargs))
+        return nodes[-1]
+    code = spin(shaper_recorder, args)
+    return 1 if code == 0 and nodes and nodes[-1].failed else code
 
 
 if __name__ == '__main__':

@@ -18,10 +18,17 @@ Topics (node name ``shaper`` by default):
 Services (std_srvs/Trigger): ``~/redesign`` designs from the current
 parameters in a worker process (the old profile stays in service if that
 fails; a new one takes effect at the next start), ``~/start``, ``~/stop``.
+
+The worker process is supervised (:class:`.worker.DesignWorker`): replaced
+at once when it dies (the design that was running fails with a clear
+message), ended with the node, never outliving it.  Start-up parameters
+pass the same checks as later sets: a bad one ends the program with one
+line and exit status 2 (see :mod:`.runtime`).
 """
 
 from __future__ import annotations
 
+from concurrent.futures import CancelledError
 from concurrent.futures.process import BrokenProcessPool
 import threading
 import time
@@ -37,9 +44,10 @@ from . import parameters
 from .parameters import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
 from .periodic import run_at
 from .runtime import spin
-from .worker import make_pool, run_design
+from .value_checks import check_value
+from .worker import check_profile_file, make_pool, run_design
 from .. import interface
-from ..design.errors import SpecError
+from ..design.errors import cut, SpecError
 from ..design.force_profile import Profile
 from ..design.spec import spec_from_dict
 
@@ -65,6 +73,11 @@ class ShaperNode(Node):
         self._declaring = True
         parameters.declare(self, SPEC_PARAMETERS + NODE_PARAMETERS)
         self._declaring = False
+        try:
+            self._check_startup()
+        except BaseException:
+            super().destroy_node()
+            raise
         self.add_pre_set_parameters_callback(parameters.coerce_numbers(self))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._applied)
@@ -101,8 +114,9 @@ class ShaperNode(Node):
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(Trigger, interface.START, self._on_start)
         self.create_service(Trigger, interface.STOP, self._on_stop)
-        self._initial = threading.Thread(target=self._initial_design,
-                                         daemon=True)
+        self._designing = True          # the initial design
+        self._initial = threading.Thread(target=self._run_initial,
+                                         name='initial-design', daemon=True)
         self._initial.start()
 
     # -- parameters -----------------------------------------------------
@@ -110,42 +124,64 @@ class ShaperNode(Node):
         """Return the spec parameters' current values."""
         return parameters.values(self, SPEC_NAMES)
 
+    def _check_startup(self) -> None:
+        """Check the start-up values as a set would (SpecError: exit 2)."""
+        values = self.spec_parameters()
+        for name, value in values.items():
+            check_value(name, value)
+        profile_file = str(self.get_parameter('profile_file').value)
+        if profile_file:
+            _check_profile(profile_file)
+        spec_from_dict(spec_data(values, self.get_name()))
+
     def _validate(self, params: list) -> object:
         if self._declaring:
             return parameters.accept()
-        changed = {p.name: p.value for p in params}
+        try:
+            return self._check_set(
+                {p.name: parameters.parameter_value(p.value) for p in params})
+        except SpecError as exc:
+            return parameters.reject(str(exc))
+        except Exception as exc:  # noqa: B902 - a set must never crash us
+            return parameters.reject(f'{type(exc).__name__}: {exc}')
+
+    def _check_set(self, changed: dict) -> object:
+        # each value on its own first: type, enum, range, length
         for name, value in changed.items():
+            check_value(name, value)
             if name == 'profile_file' and value:
-                try:
-                    Profile.from_csv(value)
-                except SpecError as exc:
-                    return parameters.reject(str(exc))
+                _check_profile(value)
         candidate = self.spec_parameters()
-        candidate.update({k: parameters.parameter_value(v)
-                          for k, v in changed.items() if k in SPEC_NAMES})
+        candidate.update({k: v for k, v in changed.items()
+                          if k in SPEC_NAMES})
         try:
             spec_from_dict(spec_data(candidate, self.get_name()))
         except SpecError as exc:
             key = parameter_for_key(exc.key)
             if any(n == key or n.startswith(key + '.') or key.startswith(n)
                    for n in changed):
-                return parameters.reject(str(exc))
+                raise
             # the value itself is fine; another parameter has to follow
             # (e.g. move.from after a change of plant.masses)
-            self.get_logger().warning(
+            self.get_logger().warning(cut(
                 f'accepted {sorted(changed)}, but the spec is not '
                 f'consistent yet: {exc}; set the related parameters before '
-                '~/redesign')
+                '~/redesign', 400))
         return parameters.accept()
 
     def _applied(self, params: list) -> None:
         if any(p.name == 'publish_rate' for p in params):
-            self._make_timer()
+            try:
+                self._make_timer()
+            except Exception as exc:  # noqa: B902 - never crash a set
+                self.get_logger().error(cut(f'publish_rate: {exc}', 300))
 
     def _make_timer(self) -> None:
         self._timer = run_at(
             self._timer, float(self.get_parameter('publish_rate').value),
-            self._tick, 'force')
+            self._tick, 'force', alive=self.context.ok,
+            on_error=lambda exc: self.get_logger().error(cut(
+                f'force tick failed: {type(exc).__name__}: {exc}', 300)))
 
     # -- publishing -------------------------------------------------------
     def _force_now(self, now: float) -> float:
@@ -153,7 +189,10 @@ class ShaperNode(Node):
         if not self._running:
             return 0.0
         elapsed = now - self._t_start
-        k = int(elapsed / self._profile.sample_time)
+        if elapsed >= self._profile.final_time:
+            k = len(self._values)
+        else:
+            k = int(elapsed / self._profile.sample_time)
         if k >= len(self._values):
             self._running = False
             self._event('complete')
@@ -196,7 +235,7 @@ class ShaperNode(Node):
         Returns
         -------
         concurrent.futures.Future or dict
-            The pending design, or a failure (bad spec, dead worker).
+            The pending design, or a failure (bad spec, no worker).
 
         """
         try:
@@ -205,20 +244,41 @@ class ShaperNode(Node):
         except SpecError as exc:
             return {'ok': False, 'status': 'bad_spec', 'message': str(exc)}
         profile_file = str(self.get_parameter('profile_file').value)
-        try:
-            return self._pool.submit(run_design, data, profile_file)
-        except BrokenProcessPool as exc:
-            self._pool = make_pool()
-            return {'ok': False, 'status': 'error',
-                    'message': f'the design worker died ({exc}); restarted'}
+        for attempt in (1, 2):
+            try:
+                return self._pool.submit(run_design, data, profile_file)
+            except (BrokenProcessPool, RuntimeError) as exc:
+                # a broken or shut-down executor handed to us: use our own
+                if self._destroyed or attempt == 2:
+                    return {'ok': False, 'status': 'error',
+                            'message': f'no design worker ({exc})'}
+                self._replace_pool()
+
+    def _replace_pool(self) -> None:
+        old, self._pool = self._pool, make_pool()
+        if self._own_pool:
+            _end_pool(old)
+        self._own_pool = True
 
     @staticmethod
     def _outcome(future) -> dict:
         try:
-            return future.result()
+            out = future.result()
         except BrokenProcessPool as exc:
+            # a DesignWorker has started a new process already
             return {'ok': False, 'status': 'error',
-                    'message': f'the design worker died ({exc})'}
+                    'message': f'{exc} during the design; a new worker '
+                               'process takes the next design'}
+        except CancelledError:
+            return {'ok': False, 'status': 'error',
+                    'message': 'the design was cancelled (shutdown)'}
+        except Exception as exc:  # noqa: B902 - reported, never raised
+            return {'ok': False, 'status': 'error',
+                    'message': f'{type(exc).__name__}: {exc}'}
+        if not isinstance(out, dict) or 'ok' not in out:
+            return {'ok': False, 'status': 'error',
+                    'message': f'unexpected worker result {out!r}'}
+        return out
 
     def _accept_result(self, out: dict) -> str:
         """Install or queue a successful design; return the news."""
@@ -226,6 +286,8 @@ class ShaperNode(Node):
         profile = Profile(p['sample_time'], p['values'])
         report = out['report']
         with self._lock:
+            if self._destroyed:
+                return 'designed; the node is shutting down'
             if self._running:
                 self._pending = (profile, report)
                 return ('designed; takes effect at the next ~/start (a '
@@ -234,41 +296,58 @@ class ShaperNode(Node):
             self._install(profile, report)
         return 'designed; in service'
 
+    def _finish(self, out: dict) -> tuple[bool, str]:
+        """Take a design outcome: (success, message)."""
+        if out.get('ok'):
+            try:
+                news = self._accept_result(out)
+                return True, f'{_summary(out["report"])}: {news}'
+            except (SpecError, KeyError, TypeError, ValueError) as exc:
+                out = {'status': 'error',
+                       'message': f'bad design result: {exc}'}
+        return False, cut(f'{out.get("status")}: {out.get("message")}; the '
+                          'previous profile stays in service', 400)
+
     def _initial_design(self) -> None:
         # runs in its own thread: waiting here blocks nothing
-        with self._lock:
-            self._designing = True
         try:
             pending = self._submit()
             out = pending if isinstance(pending, dict) else \
                 self._outcome(pending)
+            if self._destroyed:
+                return                  # shut down while designing
+            ok, message = self._finish(out)
         finally:
             with self._lock:
                 self._designing = False
-        if self._destroyed:
-            return                      # shut down while designing
-        if not out['ok']:
-            self.get_logger().error(
-                f'initial design failed ({out["status"]}): '
-                f'{out["message"]}; no profile in service until a '
-                '~/redesign succeeds')
+        if not ok:
+            self.get_logger().error(cut(
+                f'initial design failed: {message}; no profile in service '
+                'until a ~/redesign succeeds', 400))
             return
-        news = self._accept_result(out)
-        r = out['report']
-        self.get_logger().info(
-            f'{r.get("method")}: tf = {r.get("final_time"):.6g} s, max '
-            f'output {r.get("max_output"):.4g}: {news}')
+        self.get_logger().info(f'initial design: {message}')
         if self.get_parameter('autostart').value:
             ok, message = self.start()
             self.get_logger().info(message)
+
+    def _run_initial(self) -> None:
+        try:
+            self._initial_design()
+        except Exception as exc:  # noqa: B902 - one line, never a traceback
+            if not self._destroyed and self.context.ok():
+                self.get_logger().error(cut(
+                    f'initial design: {type(exc).__name__}: {exc}', 300))
 
     async def _on_redesign(self, request, response):
         # A coroutine: the executor keeps running the timer and the other
         # services while the worker process designs.
         with self._lock:
-            if self._designing:
+            if self._designing or self._destroyed:
                 response.success = False
-                response.message = 'a redesign is already running'
+                response.message = ('a design is already running (the '
+                                    'initial design or another redesign)'
+                                    if not self._destroyed
+                                    else 'shutting down')
                 return response
             self._designing = True
         t0 = time.perf_counter()
@@ -284,24 +363,20 @@ class ShaperNode(Node):
                     self._wake.trigger()
                 pending.add_done_callback(finished)
                 out = self._outcome(await done)
+            response.success, response.message = self._finish(out)
+        except Exception as exc:  # noqa: B902 - answered, never raised
+            response.success = False
+            response.message = cut(f'error: {type(exc).__name__}: {exc}; '
+                                   'the previous profile stays in service',
+                                   400)
         finally:
             with self._lock:
                 self._designing = False
-        if not out['ok']:
-            response.success = False
-            response.message = (f'{out["status"]}: {out["message"]}; the '
-                                'previous profile stays in service')
+        if response.success:
+            response.message += f' ({time.perf_counter() - t0:.2f} s)'
+            self.get_logger().info(f'redesign: {response.message}')
+        else:
             self.get_logger().warning(f'redesign failed: {response.message}')
-            return response
-        news = self._accept_result(out)
-        r = out['report']
-        response.success = True
-        response.message = (f'{r.get("method")}: tf = '
-                            f'{r.get("final_time"):.6g} s, max output '
-                            f'{r.get("max_output"):.5g}, residual energy '
-                            f'{r.get("residual_energy"):.3g} J, '
-                            f'{time.perf_counter() - t0:.2f} s: {news}')
-        self.get_logger().info(f'redesign: {response.message}')
         return response
 
     # -- maneuvers ------------------------------------------------------------
@@ -352,24 +427,58 @@ class ShaperNode(Node):
             return self._running
 
     @property
+    def worker(self):
+        """Return the design executor (a DesignWorker unless one was given)."""
+        return self._pool
+
+    @property
     def profile(self) -> Profile | None:
         """Return the profile in service."""
         with self._lock:
             return self._profile
 
     def destroy_node(self) -> None:
-        """Stop the force stream and the worker process too."""
-        self._destroyed = True
+        """Stop the force stream and the worker process too (no waiting)."""
+        with self._lock:
+            if self._destroyed:
+                return
+            self._destroyed = True
         if self._timer is not None:
             self._timer.stop()
         if self._own_pool:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            _end_pool(self._pool)
         super().destroy_node()
+
+
+def _end_pool(pool) -> None:
+    """End a worker now, without waiting for a running design."""
+    terminate = getattr(pool, 'terminate', None)
+    if terminate is not None:
+        terminate()
+    else:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _check_profile(path: str) -> None:
+    """Raise SpecError unless ``path`` is a profile CSV we can serve."""
+    check_profile_file(path)
+    Profile.from_csv(path)
+
+
+def _summary(report: dict) -> str:
+    """Return the one-line figures of a design report."""
+    def figure(key: str, spec: str) -> str:
+        value = report.get(key)
+        return format(value, spec) if isinstance(value, (int, float)) \
+            else '?'
+    return (f'{report.get("method")}: tf = {figure("final_time", ".6g")} s, '
+            f'max output {figure("max_output", ".5g")}, residual energy '
+            f'{figure("residual_energy", ".3g")} J')
 
 
 def main(args=None) -> int:
     """Run the shaper node (``ros2 run shaper_ros shaper_node``)."""
-    return spin(ShaperNode, args)
+    return spin(ShaperNode, args, 'shaper_node')
 
 
 if __name__ == '__main__':

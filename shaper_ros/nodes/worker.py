@@ -4,21 +4,27 @@ Design work run in a separate process for the shaper node.
 A design is CPU-bound (HiGHS, numpy and the Python around them); run in a
 thread of the node it would hold the GIL long enough to stretch the
 publishing timer's periods to tens of milliseconds.  The shaper node submits
-:func:`run_design` to a single-process pool instead.  Everything crossing
-the process boundary is plain data.  No ROS import here.
+:func:`run_design` to a supervised worker process instead
+(:class:`.worker_process.DesignWorker`: replaced at once when it dies,
+never outliving the node, deaf to Ctrl-C, ended without waiting).
+Everything crossing the process boundary is plain data.  No ROS import here.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
-import multiprocessing
+import os
 import time
 import traceback
 
 import numpy as np
 
+from .worker_process import DesignWorker, WorkerDied
 from ..design import design_profile, evaluate, Profile, spec_from_dict
 from ..design.errors import SpecError
+
+#: Largest profile file served (bytes) and finest sample time (s).
+MAX_PROFILE_BYTES = 64 * 2 ** 20
+MIN_SAMPLE_TIME = 1e-6
 
 
 def run_design(spec_data: dict, profile_file: str = '') -> dict:
@@ -45,9 +51,6 @@ def run_design(spec_data: dict, profile_file: str = '') -> dict:
     t0 = time.perf_counter()
     try:
         spec = spec_from_dict(spec_data)
-    except SpecError as exc:
-        return {'ok': False, 'status': 'bad_spec', 'message': str(exc)}
-    try:
         if profile_file:
             return _from_file(spec, profile_file, t0)
         result = design_profile(spec)
@@ -68,12 +71,31 @@ def run_design(spec_data: dict, profile_file: str = '') -> dict:
     return out
 
 
+def check_profile_file(path: str) -> None:
+    """
+    Raise SpecError unless ``path`` is a regular file of a sane size.
+
+    Reading a FIFO or a device (``/dev/zero``) would never end.
+    """
+    key = f'profile_file {path}'
+    if not os.path.isfile(path):
+        raise SpecError(key, 'a readable CSV file (a regular file)', path)
+    size = os.path.getsize(path)
+    if size > MAX_PROFILE_BYTES:
+        raise SpecError(key, f'a file of at most {MAX_PROFILE_BYTES} bytes',
+                        size)
+
+
 def _from_file(spec, path: str, t0: float) -> dict:
+    check_profile_file(path)
     profile = Profile.from_csv(path)
-    if np.abs(profile.values).max() > spec.input_limit * (1 + 1e-9):
+    if profile.sample_time < MIN_SAMPLE_TIME:
+        raise SpecError(f'profile_file {path}', 'a sample time of at least '
+                        f'{MIN_SAMPLE_TIME:g} s', profile.sample_time)
+    peak = float(np.abs(profile.values).max())
+    if peak > spec.input_limit * (1 + 1e-9):
         return {'ok': False, 'status': 'bad_profile',
-                'message': f'profile_file {path}: force '
-                           f'{np.abs(profile.values).max():g} exceeds '
+                'message': f'profile_file {path}: force {peak:g} exceeds '
                            f'input_limit {spec.input_limit:g}'}
     ev = evaluate(spec, profile)
     report = {'status': 'optimal', 'method': 'file', 'name': spec.name,
@@ -94,8 +116,10 @@ def _from_file(spec, path: str, t0: float) -> dict:
                         'values': profile.values.tolist()}}
 
 
-def make_pool() -> ProcessPoolExecutor:
-    """Return a one-process pool (spawned, so no ROS state is inherited)."""
-    return ProcessPoolExecutor(max_workers=1,
-                               mp_context=multiprocessing.get_context(
-                                   'spawn'))
+def make_pool() -> DesignWorker:
+    """Return a supervised one-process design worker."""
+    return DesignWorker()
+
+
+__all__ = ['check_profile_file', 'DesignWorker', 'make_pool', 'run_design',
+           'WorkerDied']

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
+import stat
 from typing import Any, Iterable, Mapping
 
 from mcap.well_known import MessageEncoding
@@ -26,6 +27,8 @@ METADATA_RECORD = 'rosbag2'
 SERIALIZED_METADATA = 'serialized_metadata'
 METADATA_YAML = 'metadata.yaml'
 _TOP_KEY = 'rosbag2_bagfile_information'
+#: Largest metadata.yaml read (bytes); rosbag2's are a few kB per topic.
+METADATA_YAML_LIMIT = 16 * 1024 * 1024
 
 
 @dataclass
@@ -117,11 +120,34 @@ def serialize_metadata(info: Mapping[str, Any]) -> str:
 
 
 def parse_serialized_metadata(text: str) -> dict[str, Any] | None:
-    """Parse the text of the ``rosbag2`` MCAP record; None if empty or not a mapping."""
+    """
+    Parse the text of the ``rosbag2`` MCAP record; None if empty or not a mapping.
+
+    Raises
+    ------
+    ValueError
+        If the text is not YAML (or nested too deeply to parse).
+
+    """
     if not text:
         return None
-    data = yaml.safe_load(text)
+    data = _load_yaml(text, f'{METADATA_RECORD} record')
+    if isinstance(data, dict) and isinstance(data.get(_TOP_KEY), dict):
+        return data[_TOP_KEY]       # the metadata.yaml form, tolerated
     return data if isinstance(data, dict) else None
+
+
+def _load_yaml(text: str, what: str) -> Any:
+    """yaml.safe_load, every failure a ValueError naming ``what``."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        problem = getattr(err, 'problem', None) or type(err).__name__
+        mark = getattr(err, 'problem_mark', None)
+        where = f' (line {mark.line + 1})' if mark is not None else ''
+        raise ValueError(f'{what}: not valid YAML: {problem}{where}') from err
+    except RecursionError as err:
+        raise ValueError(f'{what}: nested too deeply to parse') from err
 
 
 def write_metadata_yaml(directory: Path, info: Mapping[str, Any]) -> None:
@@ -138,9 +164,13 @@ def write_metadata_yaml(directory: Path, info: Mapping[str, Any]) -> None:
     """
     text = yaml.safe_dump({_TOP_KEY: dict(info)}, default_flow_style=False, sort_keys=False)
     tmp = directory / f'.{METADATA_YAML}.tmp'
-    tmp.write_text(text, encoding='utf-8')
-    # A reader (or a crash) sees the old file or the new one, never a torn one.
-    os.replace(tmp, directory / METADATA_YAML)
+    try:
+        tmp.write_text(text, encoding='utf-8')
+        # A reader (or a crash) sees the old file or the new one, never a torn one.
+        os.replace(tmp, directory / METADATA_YAML)
+    except OSError:
+        tmp.unlink(missing_ok=True)     # a full disk: the old file stays
+        raise
 
 
 def read_metadata_yaml(directory: Path) -> dict[str, Any] | None:
@@ -160,16 +190,29 @@ def read_metadata_yaml(directory: Path) -> dict[str, Any] | None:
     Raises
     ------
     ValueError
-        If the file is not YAML or lacks the ``rosbag2_bagfile_information`` mapping.
+        If the file is not a regular file, is larger than :data:`METADATA_YAML_LIMIT`,
+        is not UTF-8 YAML or lacks the ``rosbag2_bagfile_information`` mapping.
+    OSError
+        If it cannot be read.
 
     """
     path = directory / METADATA_YAML
-    if not path.is_file():
-        return None
     try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML: {err}') from err
+        info = path.stat()
+    except FileNotFoundError:
+        return None
+    if not stat.S_ISREG(info.st_mode):
+        raise ValueError(f'{path}: not a regular file')
+    if info.st_size > METADATA_YAML_LIMIT:
+        raise ValueError(f'{path}: {info.st_size} bytes, over the limit of '
+                         f'{METADATA_YAML_LIMIT} for bag metadata')
+    with open(path, 'rb') as stream:
+        raw = stream.read(METADATA_YAML_LIMIT + 1)
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as err:
+        raise ValueError(f'{path}: not UTF-8 text (byte {err.start})') from err
+    data = _load_yaml(text, str(path))
     if not isinstance(data, dict) or not isinstance(data.get(_TOP_KEY), dict):
         raise ValueError(f'{path}: no {_TOP_KEY} mapping')
     return data[_TOP_KEY]

@@ -1,32 +1,30 @@
 """
-Readers of rosbag2 MCAP bags that also read files cut short by a crash.
+Readers of rosbag2 MCAP bags, also of files cut short by a crash, damaged or foreign.
 
 :func:`read_bag` (serialized messages), :func:`decode_messages` (decoded by
 ``mcap-ros2-support``, no rclpy), :func:`bag_topics` (types, QoS, counts) and
-:func:`bag_metadata` scan the file linearly with mcap's :class:`~mcap.stream_reader.StreamReader`
-and stop cleanly at a truncated or damaged tail, after the last complete chunk; mcap's
-seeking reader and rosbags need the footer.  :func:`mcap_is_complete` tells whether a file
-was finished.
+:func:`bag_metadata` scan the files linearly (:mod:`.scan`): a file cut short is read up
+to its last complete chunk, a damaged chunk is skipped and reading goes on after it, and
+each such event is a note in a :class:`ReadReport` (or, without one, a warning of the
+``shaper_ros.recording`` logger) saying where and how many messages were read.  A path
+that is not a bag raises :class:`BagNotFoundError`, a file that is not readable MCAP
+:class:`BagReadError`.  Messages that do not decode are skipped and counted per topic.
+:func:`mcap_is_complete` tells whether a file was finished.
 """
 
 from __future__ import annotations
 
-import io
 import os
 from pathlib import Path
-import struct
-from typing import Any, Callable, Iterable, Iterator, NamedTuple
+import stat
+from typing import Any, Callable, Iterable, Iterator, Mapping, NamedTuple
 
-from mcap.exceptions import InvalidMagic, McapError, UnsupportedCompressionError
-from mcap.opcode import Opcode
 from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 
 from .metadata import METADATA_RECORD, parse_serialized_metadata, read_metadata_yaml
 from .metadata import SERIALIZED_METADATA
-
-_MAGIC = b'\x89MCAP0\r\n'          # opens and closes every MCAP file
-_FOOTER_LENGTH = 8 + 8 + 4         # summary start, summary offset start, summary CRC
+from .report import BagNotFoundError, BagReadError, default_report, ReadReport, short
+from .scan import FOOTER_LENGTH, MAGIC, open_regular, scan_file
 
 
 class BagMessage(NamedTuple):
@@ -56,7 +54,17 @@ class TopicInfo(NamedTuple):
     message_count: int
 
 
-def bag_files(path: str | os.PathLike[str]) -> list[Path]:
+def _inside(root: Path, candidate: Path) -> Path | None:
+    """Return ``candidate`` resolved if it is a regular file inside ``root``, else None."""
+    try:
+        resolved = candidate.resolve()
+        return resolved if resolved.is_relative_to(root) and \
+            stat.S_ISREG(resolved.stat().st_mode) else None
+    except (OSError, RuntimeError, ValueError):    # loops, bad names
+        return None
+
+
+def bag_files(path: str | os.PathLike[str], report: ReadReport | None = None) -> list[Path]:
     """
     List the MCAP files of a bag directory (or return a single ``.mcap`` file).
 
@@ -64,83 +72,76 @@ def bag_files(path: str | os.PathLike[str]) -> list[Path]:
     ----------
     path : str or Path
         Bag directory or MCAP file.
+    report : ReadReport, optional
+        Receives notes on files listed but missing or outside the directory, on a
+        metadata.yaml that does not parse and on ``.mcap`` files it does not list.
 
     Returns
     -------
     list of Path
-        Files in ``relative_file_paths`` order when metadata.yaml lists them, else the
-        directory's ``*.mcap`` files sorted by name.
+        The regular files inside the directory (symbolic links resolved, none leading
+        out of it) that metadata.yaml lists in ``relative_file_paths`` order, each once;
+        if it lists none of them, the directory's ``*.mcap`` files sorted by name.
 
     Raises
     ------
-    FileNotFoundError
-        If the path does not exist or holds no MCAP file.
+    BagNotFoundError
+        If the path does not exist, is neither a file nor a directory, or holds no MCAP
+        file.
 
     """
+    report = default_report(report)
     path = Path(path)
-    if path.is_file():
-        return [path]
-    if not path.is_dir():
-        raise FileNotFoundError(f'bag {path}: no such file or directory')
-    files: list[Path] = []
-    meta = read_metadata_yaml(path)
-    for rel in (meta or {}).get('relative_file_paths') or []:
-        for candidate in (path / rel, path / Path(rel).name, path.parent / rel):
-            if candidate.is_file():
-                files.append(candidate)
-                break
-    if not files:
-        files = sorted(path.glob('*.mcap'))
-    if not files:
-        raise FileNotFoundError(f'bag {path}: no .mcap file in the directory')
-    return files
-
-
-def _damage_errors() -> tuple[type[BaseException], ...]:
-    """Exceptions that mean the bytes are cut short or damaged (a torn write)."""
-    # CRC failures are ValueErrors; lz4 raises RuntimeError on a torn frame.
-    errors: list[type[BaseException]] = [McapError, struct.error, ValueError, RuntimeError]
     try:
-        import zstandard
-        errors.append(zstandard.ZstdError)
-    except ImportError:
-        pass
-    return tuple(errors)
-
-
-def _mcap_records(mcap_path: Path) -> Iterator[Any]:
-    """
-    Yield the records of an MCAP file in file order, stopping at a truncated tail.
-
-    mcap's stream reader opens the chunks, each as a whole, after checking its CRC, so a
-    chunk cut short or damaged yields nothing and ends the iteration without an error; so
-    does a file without a header.  Records of the summary section (repeated schemas and
-    channels, indexes, statistics) are yielded too.  A file that is not MCAP raises
-    ``InvalidMagic`` (a ``McapError``), one with a compression mcap cannot decompress here
-    ``UnsupportedCompressionError``.
-    """
-    damaged = _damage_errors()
-    with open(mcap_path, 'rb') as stream:
-        if len(stream.read(len(_MAGIC))) < len(_MAGIC):
-            return
-        stream.seek(0)
-        records = StreamReader(stream, validate_crcs=True).records
-        started = False
-        while True:
-            try:
-                record = next(records)
-            except StopIteration:
-                return
-            except UnsupportedCompressionError:
-                raise
-            except InvalidMagic:
-                if not started:
-                    raise
-                return          # a torn closing magic
-            except damaged:
-                return
-            started = True
-            yield record
+        mode = path.stat().st_mode
+    except FileNotFoundError as err:
+        raise BagNotFoundError(path, 'no such file or directory') from err
+    except (OSError, RuntimeError, ValueError) as err:
+        why = getattr(err, 'strerror', None) or short(err, 100)
+        raise BagNotFoundError(path, f'cannot look at it: {why}') from err
+    if not stat.S_ISDIR(mode):
+        return [path]           # a file; open_regular says what is wrong with it
+    root = path.resolve()
+    try:
+        meta = read_metadata_yaml(path)
+    except (OSError, ValueError) as err:
+        report.note(f'{short(err, 200)}: ignored, the .mcap files are read')
+        meta = None
+    listed = (meta or {}).get('relative_file_paths') or []
+    if not isinstance(listed, list):
+        report.note(f'{path.name}/metadata.yaml: relative_file_paths is not a list: ignored')
+        listed = []
+    files: list[Path] = []
+    for rel in listed:
+        if not isinstance(rel, str) or not rel:
+            report.note(f'metadata.yaml lists {short(repr(rel), 60)}, not a file name: '
+                        'ignored')
+            continue
+        found = _inside(root, root / rel) or _inside(root, root / Path(rel).name)
+        if found is None:
+            report.note(f'metadata.yaml lists {short(rel, 80)!r}: no such file inside '
+                        f'{path.name}/, ignored')
+        elif found not in files:
+            files.append(found)
+    present, ignored = [], 0
+    for candidate in sorted(root.glob('*.mcap')):
+        found = _inside(root, candidate)
+        if found is None:
+            ignored += 1
+            report.note(f'{path.name}/{short(candidate.name, 80)}: not a regular file inside '
+                        'the bag directory, ignored')
+        elif found not in present:
+            present.append(found)
+    if files:
+        for other in present:
+            if other not in files:
+                report.note(f'{path.name}/{other.name}: not listed in metadata.yaml, '
+                            'ignored')
+        return files
+    if not present:
+        raise BagNotFoundError(path, 'no .mcap file in the directory' + (
+            f' ({ignored} ignored: not regular files inside it)' if ignored else ''))
+    return present
 
 
 def mcap_is_complete(mcap_path: str | os.PathLike[str]) -> bool:
@@ -155,32 +156,36 @@ def mcap_is_complete(mcap_path: str | os.PathLike[str]) -> bool:
     Returns
     -------
     bool
-        False for a file cut short (a killed recorder).
+        False for a file cut short (a killed recorder) and for anything that is not a
+        readable regular file.
 
     """
-    path = Path(mcap_path)
-    footer = 1 + 8 + _FOOTER_LENGTH + len(_MAGIC)
-    if path.stat().st_size < len(_MAGIC) + footer:
+    footer = 1 + 8 + FOOTER_LENGTH + len(MAGIC)
+    try:
+        stream, size = open_regular(Path(mcap_path))
+    except BagReadError:
         return False
-    with open(path, 'rb') as stream:
-        stream.seek(-footer, io.SEEK_END)
+    with stream:
+        if size < len(MAGIC) + footer:
+            return False
+        stream.seek(size - footer)
         tail = stream.read(footer)
-    opening = bytes([Opcode.FOOTER]) + struct.pack('<Q', _FOOTER_LENGTH)
-    return tail.startswith(opening) and tail.endswith(_MAGIC)
+    opening = bytes([0x02]) + FOOTER_LENGTH.to_bytes(8, 'little')
+    return tail.startswith(opening) and tail.endswith(MAGIC)
 
 
-def _scan_bag(path: str | os.PathLike[str]
+def _scan_bag(path: str | os.PathLike[str], report: ReadReport
               ) -> Iterator[tuple[Path, Schema | None, Channel | None, Message | None]]:
     """
     Yield ``(file, schema, channel, message)`` for every channel and message record.
 
-    A channel record comes with ``message`` None; a message with its channel (None if
-    its channel record has not come yet) and that channel's schema.
+    A channel record comes with ``message`` None; a message with its channel and that
+    channel's schema.  A message whose channel is unknown is skipped and counted.
     """
-    for mcap_path in bag_files(path):
+    for mcap_path in bag_files(path, report):
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        for record in _mcap_records(mcap_path):
+        for record in scan_file(mcap_path, report):
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -188,26 +193,25 @@ def _scan_bag(path: str | os.PathLike[str]
                 yield mcap_path, schemas.get(record.schema_id), record, None
             elif isinstance(record, Message):
                 channel = channels.get(record.channel_id)
-                schema = None if channel is None else schemas.get(channel.schema_id)
-                yield mcap_path, schema, channel, record
+                if channel is None:
+                    report.skip(f'(channel {record.channel_id})', 'no channel record '
+                                '(lost in a damaged chunk, or never written)')
+                    continue
+                report.counts[channel.topic] = report.counts.get(channel.topic, 0) + 1
+                yield mcap_path, schemas.get(channel.schema_id), channel, record
 
 
-def _iter_bag(path: str | os.PathLike[str], topics: Iterable[str] | None
-              ) -> Iterator[tuple[Path, Schema | None, Channel, Message]]:
+def _iter_bag(path: str | os.PathLike[str], topics: Iterable[str] | None,
+              report: ReadReport) -> Iterator[tuple[Path, Schema | None, Channel, Message]]:
     """Yield (file, schema, channel, message) of every readable message."""
     wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
-    for mcap_path, schema, channel, message in _scan_bag(path):
-        if message is None:
-            continue
-        if channel is None:
-            raise McapError(f'{mcap_path}: message on channel {message.channel_id} '
-                            'before its channel record')
-        if wanted is None or channel.topic in wanted:
+    for mcap_path, schema, channel, message in _scan_bag(path, report):
+        if message is not None and (wanted is None or channel.topic in wanted):
             yield mcap_path, schema, channel, message
 
 
-def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None
-             ) -> Iterator[BagMessage]:
+def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None, *,
+             report: ReadReport | None = None) -> Iterator[BagMessage]:
     """
     Yield the serialized messages of a bag, also of one cut short by a crash.
 
@@ -217,6 +221,8 @@ def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None
         Bag directory or ``.mcap`` file.
     topics : iterable of str, optional
         Only these topics.
+    report : ReadReport, optional
+        Receives the notes (where reading stopped, what was skipped) and counts.
 
     Yields
     ------
@@ -224,15 +230,43 @@ def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None
         ``(topic, type_name, cdr_bytes, log_time_ns, publish_time_ns)`` in file order
         (write order for bags from :class:`BagWriter`).
 
+    Raises
+    ------
+    BagNotFoundError, BagReadError
+        See the module.
+
     """
-    for _, schema, channel, message in _iter_bag(path, topics):
+    report = default_report(report)
+    for _, schema, channel, message in _iter_bag(path, topics, report):
         type_name = schema.name if schema is not None else ''
         yield BagMessage(channel.topic, type_name, bytes(message.data), message.log_time,
                          message.publish_time)
 
 
-def decode_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = None
-                    ) -> Iterator[DecodedBagMessage]:
+def full_type_name(name: str) -> str:
+    """Return ``pkg/msg/Type`` for ``pkg/Type`` (other names unchanged)."""
+    parts = name.split('/')
+    return f'{parts[0]}/msg/{parts[1]}' if len(parts) == 2 else name
+
+
+def _decoder(factory: Any, channel: Channel, schema: Schema | None
+             ) -> tuple[Callable[[bytes], Any] | None, str]:
+    """Return a channel's decoder, or None and why there is none."""
+    what = ('no schema' if schema is None else
+            f'schema {short(schema.name, 60)!r} ({short(schema.encoding, 20) or "no encoding"})')
+    try:
+        decoder = factory.decoder_for(channel.message_encoding, schema)
+    except Exception as err:  # noqa: B902 - mcap_ros2 on a hostile schema text
+        return None, f'{what} does not parse ({type(err).__name__}: {short(err, 80)})'
+    if decoder is None:
+        return None, (f'cannot decode encoding {short(channel.message_encoding, 20)!r} '
+                      f'with {what}: ros2msg schemas and cdr messages only')
+    return decoder, ''
+
+
+def decode_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = None, *,
+                    types: Mapping[str, str] | None = None,
+                    report: ReadReport | None = None) -> Iterator[DecodedBagMessage]:
     """
     Yield decoded messages of a bag without rclpy (needs ``mcap-ros2-support``).
 
@@ -242,6 +276,13 @@ def decode_messages(path: str | os.PathLike[str], topics: Iterable[str] | None =
         Bag directory or ``.mcap`` file; a truncated file yields its complete chunks.
     topics : iterable of str, optional
         Only these topics.
+    types : mapping of str to str, optional
+        Expected type (``pkg/msg/Type``) per topic: messages recorded under another type
+        are skipped (and counted) instead of decoded.
+    report : ReadReport, optional
+        Receives the notes and the messages skipped per topic and why: no ``ros2msg``
+        schema or ``cdr`` encoding, a schema that does not parse, bytes that do not
+        decode, an unexpected type.
 
     Yields
     ------
@@ -253,8 +294,8 @@ def decode_messages(path: str | os.PathLike[str], topics: Iterable[str] | None =
     ------
     ImportError
         If ``mcap_ros2`` is not installed.
-    ValueError
-        If a channel is not ``cdr`` with a ``ros2msg`` schema.
+    BagNotFoundError, BagReadError
+        See the module.
 
     """
     try:
@@ -262,32 +303,45 @@ def decode_messages(path: str | os.PathLike[str], topics: Iterable[str] | None =
     except ImportError as err:
         raise ImportError('decode_messages needs mcap-ros2-support '
                           '(pip install mcap-ros2-support)') from err
+    report = default_report(report)
+    expected = {t: full_type_name(n) for t, n in (types or {}).items()}
     current = None
-    decoders: dict[int, Callable[[bytes], Any]] = {}
-    for mcap_path, schema, channel, message in _iter_bag(path, topics):
+    decoders: dict[int, tuple[Callable[[bytes], Any] | None, str]] = {}
+    for mcap_path, schema, channel, message in _iter_bag(path, topics, report):
         if mcap_path != current:    # ids are per file; so is the factory's cache
             current, factory, decoders = mcap_path, DecoderFactory(), {}
-        decoder = decoders.get(channel.id)
+        decoder, why = decoders.get(channel.id) or (None, None)
+        if why is None:
+            want = expected.get(channel.topic)
+            got = full_type_name(schema.name) if schema is not None else ''
+            if want is not None and got != want:
+                decoder, why = None, f'recorded as {short(got, 60) or "no type"}, not {want}'
+            else:
+                decoder, why = _decoder(factory, channel, schema)
+            decoders[channel.id] = decoder, why
         if decoder is None:
-            decoder = factory.decoder_for(channel.message_encoding, schema)
-            if decoder is None:
-                raise ValueError(
-                    f'topic {channel.topic!r}: cannot decode encoding '
-                    f'{channel.message_encoding!r} with schema '
-                    f'{None if schema is None else (schema.name, schema.encoding)}')
-            decoders[channel.id] = decoder
-        yield DecodedBagMessage(channel.topic, message.log_time, message.publish_time,
-                                decoder(message.data))
+            report.skip(channel.topic, why)
+            continue
+        try:
+            value = decoder(message.data)
+        except Exception as err:  # noqa: B902 - mcap_ros2 on bytes that do not decode
+            report.skip(channel.topic, f'{len(message.data)} bytes do not decode as '
+                        f'{short(schema.name, 60)} ({type(err).__name__})')
+            continue
+        yield DecodedBagMessage(channel.topic, message.log_time, message.publish_time, value)
 
 
-def bag_topics(path: str | os.PathLike[str]) -> dict[str, TopicInfo]:
+def bag_topics(path: str | os.PathLike[str], *, report: ReadReport | None = None
+               ) -> dict[str, TopicInfo]:
     """
     Count the readable messages per topic by scanning the bag.
 
     Parameters
     ----------
     path : str or Path
-        Bag directory or ``.mcap`` file (truncated files are fine).
+        Bag directory or ``.mcap`` file (truncated or damaged files are fine).
+    report : ReadReport, optional
+        Receives the notes.
 
     Returns
     -------
@@ -296,15 +350,14 @@ def bag_topics(path: str | os.PathLike[str]) -> dict[str, TopicInfo]:
         channel, also those without messages.
 
     """
+    report = default_report(report)
     counts: dict[str, int] = {}
     info: dict[str, tuple[str, str]] = {}
-    for _, schema, channel, message in _scan_bag(path):
-        if channel is None:
-            continue
+    for _, schema, channel, message in _scan_bag(path, report):
         if message is None:
-            info.setdefault(channel.topic, (
-                schema.name if schema is not None else '',
-                channel.metadata.get('offered_qos_profiles', '')))
+            qos = channel.metadata.get('offered_qos_profiles', '')
+            info.setdefault(channel.topic, (schema.name if schema is not None else '',
+                                            qos if isinstance(qos, str) else ''))
             counts.setdefault(channel.topic, 0)
         else:
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
@@ -312,7 +365,8 @@ def bag_topics(path: str | os.PathLike[str]) -> dict[str, TopicInfo]:
             for topic in info}
 
 
-def bag_metadata(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+def bag_metadata(path: str | os.PathLike[str], *, report: ReadReport | None = None
+                 ) -> dict[str, Any] | None:
     """
     Read the rosbag2 bag metadata.
 
@@ -321,6 +375,8 @@ def bag_metadata(path: str | os.PathLike[str]) -> dict[str, Any] | None:
     path : str or Path
         Bag directory (its metadata.yaml) or ``.mcap`` file (its ``rosbag2`` metadata
         record, present only if the writer was closed).
+    report : ReadReport, optional
+        Receives the notes (a metadata.yaml or record that does not parse).
 
     Returns
     -------
@@ -328,18 +384,26 @@ def bag_metadata(path: str | os.PathLike[str]) -> dict[str, Any] | None:
         The ``rosbag2_bagfile_information`` mapping, or None if there is none.
 
     """
+    report = default_report(report)
     path = Path(path)
     if path.is_dir():
-        meta = read_metadata_yaml(path)
+        try:
+            meta = read_metadata_yaml(path)
+        except (OSError, ValueError) as err:
+            report.note(f'{short(err, 200)}: ignored')
+            meta = None
         if meta is not None:
             return meta
-        files = bag_files(path)
-    else:
-        files = [path]
-    for mcap_path in files:
-        for record in _mcap_records(mcap_path):
+    for mcap_path in bag_files(path, report):
+        for record in scan_file(mcap_path, report):
             if isinstance(record, Metadata) and record.name == METADATA_RECORD:
                 text = record.metadata.get(SERIALIZED_METADATA, '')
-                if text:
-                    return parse_serialized_metadata(text)
+                try:
+                    meta = parse_serialized_metadata(text) if text else None
+                except ValueError as err:
+                    report.note(f'{mcap_path.name}: rosbag2 metadata record: '
+                                f'{short(err, 160)}')
+                    meta = None
+                if meta is not None:
+                    return meta
     return None

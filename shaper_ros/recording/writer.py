@@ -17,10 +17,19 @@ than ``max_chunk_seconds`` (checked on every write and by :meth:`BagWriter.flush
 which a timer may call), so SIGKILL loses at most that window; the readers of
 :mod:`.reader` read such a file up to its last complete chunk.  rosbags' writer holds its
 chunk (up to 1 MiB) and metadata.yaml until close, which is why this one exists.
+
+Write failures (a full disk, a file size limit): the first one raises
+:class:`BagWriteError`; the file is cut back to its last complete chunk at once, nothing
+more is written to it, and every later :meth:`BagWriter.write` raises again and is
+counted in :attr:`BagWriter.lost_counts`, with the messages of the chunk that failed.
+:meth:`BagWriter.close` then ends the file after its last complete chunk (the ``rosbag2``
+record, a data end and a footer without summary, if the disk takes them) and raises
+:class:`BagWriteError` saying what was kept and what was lost.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 import threading
@@ -35,6 +44,7 @@ from .metadata import serialize_metadata, SERIALIZED_METADATA, TopicMetadata
 from .metadata import write_metadata_yaml
 from .qos import normalize_qos, qos_profile_yaml
 from .schema import parse_type_name, ros2msg_schema, type_hash
+from .sink import BagWriteError, end_without_summary, FileSink, why as _why
 from .. import __version__
 
 _NO_AUTO_CHUNK = 1 << 62          # the mcap Writer never ends a chunk by itself
@@ -78,12 +88,17 @@ class BagWriter:
         Allow an existing non-empty directory (its bag files are replaced).
     clock : callable
         Monotonic clock in seconds for chunk ages (injectable for tests).
+    on_error : callable, optional
+        Told (one line) when metadata.yaml cannot be rewritten; the MCAP file goes on.
+        Default: the ``shaper_ros.recording`` logger.
 
     Raises
     ------
     FileExistsError
         If ``directory`` exists and is a file, or is a non-empty directory and
         ``overwrite`` is false.
+    BagWriteError
+        If the directory or its files cannot be created or written.
     ValueError
         On a bad option value.
 
@@ -98,7 +113,8 @@ class BagWriter:
                  compression: str = 'zstd', max_chunk_seconds: float | None = 1.0,
                  fsync: bool = False, ros_distro: str = ROS_DISTRO,
                  custom_data: Mapping[str, str] | None = None, overwrite: bool = False,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 on_error: Callable[[str], None] | None = None) -> None:
         path = Path(directory)
         if not path.name or path.name in ('.', '..'):
             path = path.absolute()
@@ -111,13 +127,19 @@ class BagWriter:
         if max_chunk_seconds is not None and not max_chunk_seconds >= 0:
             raise ValueError(f'max_chunk_seconds: expected >= 0 or None, '
                              f'got {max_chunk_seconds!r}')
-        if path.exists():
-            if not path.is_dir():
-                raise FileExistsError(f'bag directory {path}: exists and is not a directory')
-            if any(path.iterdir()) and not overwrite:
-                raise FileExistsError(f'bag directory {path}: exists and is not empty '
-                                      '(pass overwrite=True to replace the bag)')
-        path.mkdir(parents=True, exist_ok=True)
+        try:
+            if path.exists() or path.is_symlink():
+                if not path.is_dir():
+                    raise FileExistsError(f'bag directory {path}: exists and is not a '
+                                          'directory')
+                if any(path.iterdir()) and not overwrite:
+                    raise FileExistsError(f'bag directory {path}: exists and is not empty')
+            path.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise
+        except OSError as err:
+            raise BagWriteError(f'bag directory {path}: cannot create it: {_why(err)}') \
+                from err
 
         self._path = path
         self._name = path.name
@@ -128,6 +150,7 @@ class BagWriter:
         self._ros_distro = str(ros_distro)
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._clock = clock
+        self._on_error = on_error or logging.getLogger('shaper_ros.recording').error
         self._lock = threading.Lock()
         self._topics: dict[str, TopicMetadata] = {}
         self._channel_ids: dict[str, int] = {}
@@ -138,16 +161,28 @@ class BagWriter:
         self._chunk_bytes = 0
         self._last_yaml = -float('inf')
         self._closed = False
+        self._pending: dict[str, int] = {}     # messages per topic in the open chunk
+        self._lost: dict[str, int] = {}
+        self._failure: str | None = None
+        self._good_offset = 0                  # end of the last complete record on disk
+        self._yaml_failed = False
 
-        self._file = open(self._mcap_path, 'wb')
+        try:
+            self._file = FileSink(self._mcap_path)
+        except OSError as err:
+            raise BagWriteError(f'bag file {self._mcap_path}: cannot create it: '
+                                f'{_why(err)}') from err
         try:
             self._writer = Writer(self._file, chunk_size=_NO_AUTO_CHUNK,
                                   compression=_COMPRESSION[key])
             self._writer.start(profile=Profile.ROS2, library=self.library)
-            self._file.flush()
-            self._write_metadata_yaml(force=True)
+            self._good_offset = self._file.position
+            write_metadata_yaml(self._path, self._metadata())
+        except OSError as err:
+            os.close(self._file.fd)
+            raise BagWriteError(f'bag {path}: cannot write it: {_why(err)}') from err
         except BaseException:
-            self._file.close()
+            os.close(self._file.fd)
             raise
 
     # -- properties
@@ -183,6 +218,17 @@ class BagWriter:
     def closed(self) -> bool:
         """Whether :meth:`close` has run."""
         return self._closed
+
+    @property
+    def failure(self) -> str | None:
+        """Why writing stopped (the first failed write), None while all is well."""
+        return self._failure
+
+    @property
+    def lost_counts(self) -> dict[str, int]:
+        """Messages per topic given to :meth:`write` that are not in the file."""
+        with self._lock:
+            return dict(self._lost)
 
     # -- topics and messages
 
@@ -271,6 +317,9 @@ class BagWriter:
             If the topic was not added.
         ValueError
             On data shorter than the CDR header or bad timestamps.
+        BagWriteError
+            If this write failed or an earlier one did: the message is counted in
+            :attr:`lost_counts`.
         RuntimeError
             If the bag is closed.
 
@@ -288,10 +337,14 @@ class BagWriter:
             if entry is None:
                 raise KeyError(f'topic {topic!r} was not added (call add_topic first); '
                                f'known topics: {sorted(self._topics)}')
+            if self._failure is not None:
+                self._lost[topic] = self._lost.get(topic, 0) + 1
+                raise BagWriteError(self._failure)
             self._writer.add_message(channel_id=self._channel_ids[topic], log_time=log_ns,
                                      data=payload, publish_time=pub_ns,
                                      sequence=int(sequence) & 0xFFFFFFFF)
             entry.message_count += 1
+            self._pending[topic] = self._pending.get(topic, 0) + 1
             first, last = self._first_ns, self._last_ns
             self._first_ns = log_ns if first is None else min(first, log_ns)
             self._last_ns = log_ns if last is None else max(last, log_ns)
@@ -310,42 +363,71 @@ class BagWriter:
         bool
             Whether a chunk was written out.
 
+        Raises
+        ------
+        BagWriteError
+            If writing the chunk failed (later calls return False).
+
         """
         with self._lock:
-            if self._closed or not self._chunk_due():
+            if self._closed or self._failure is not None or not self._chunk_due():
                 return False
             self._end_chunk()
             return True
 
     def flush(self) -> None:
-        """Write out the open chunk (if it has messages) and flush the file."""
+        """Write out the open chunk (if it has messages); BagWriteError if that fails."""
         with self._lock:
-            if not self._closed:
+            if not self._closed and self._failure is None:
                 self._end_chunk()
 
     def close(self) -> None:
-        """Finish the MCAP file (metadata record, summary, footer); rewrite metadata.yaml."""
+        """
+        Finish the MCAP file (metadata record, summary, footer); rewrite metadata.yaml.
+
+        Raises
+        ------
+        BagWriteError
+            If a write failed, now or before: the file then ends after its last complete
+            chunk; the message says how many messages it holds and how many were lost.
+
+        """
         with self._lock:
             if self._closed:
                 return
             self._closed = True
             try:
-                self._writer.flush()
-                self._writer.add_metadata(
-                    METADATA_RECORD, {SERIALIZED_METADATA: serialize_metadata(self._metadata())})
-                self._writer.finish()
-                self._file.flush()
-                if self._fsync:
-                    os.fsync(self._file.fileno())
+                if self._failure is None:
+                    try:
+                        self._writer.flush()
+                        self._mark_written()
+                        self._writer.add_metadata(METADATA_RECORD, {
+                            SERIALIZED_METADATA: serialize_metadata(self._metadata())})
+                        self._writer.finish()
+                        if self._fsync:
+                            os.fsync(self._file.fd)
+                    except OSError as err:
+                        self._fail(err)
+                if self._failure is not None:
+                    self._end_after_failure()
             finally:
-                self._file.close()
+                os.close(self._file.fd)
             self._write_metadata_yaml(force=True)
+            if self._failure is not None:
+                kept = sum(t.message_count for t in self._topics.values())
+                lost = sum(self._lost.values())
+                raise BagWriteError(f'{self._failure}; the bag holds {kept} messages, '
+                                    f'{lost} were lost {dict(sorted(self._lost.items()))}')
 
     def __enter__(self) -> BagWriter:
         return self
 
-    def __exit__(self, *exc_info: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc_info: object) -> None:
+        try:
+            self.close()
+        except BagWriteError:
+            if exc_type is None:    # never hide the exception that ended the block
+                raise
 
     # -- internals (lock held)
 
@@ -359,12 +441,40 @@ class BagWriter:
         return self._clock() - self._chunk_started >= self._max_age
 
     def _end_chunk(self) -> None:
-        self._writer.flush()
-        if self._fsync:
-            os.fsync(self._file.fileno())
+        try:
+            self._writer.flush()
+            if self._fsync:
+                os.fsync(self._file.fd)
+        except OSError as err:
+            self._fail(err)
+            raise BagWriteError(self._failure) from err
+        self._mark_written()
+        self._write_metadata_yaml()
+
+    def _mark_written(self) -> None:
+        """Take the open chunk as on disk: its offset is the last good one."""
+        self._good_offset = self._file.position
+        self._pending.clear()
         self._chunk_started = None
         self._chunk_bytes = 0
-        self._write_metadata_yaml()
+
+    def _fail(self, err: OSError) -> None:
+        """Stop writing: cut the file back to its last complete chunk; count the lost."""
+        self._failure = (f'bag {self._mcap_path}: writing failed at byte '
+                         f'{self._file.position}: {_why(err)}')
+        for topic, count in self._pending.items():
+            self._topics[topic].message_count -= count
+            self._lost[topic] = self._lost.get(topic, 0) + count
+        self._pending.clear()
+        try:
+            os.ftruncate(self._file.fd, self._good_offset)
+        except OSError:
+            pass                # a reader stops at the torn chunk all the same
+
+    def _end_after_failure(self) -> None:
+        """End the file after its last complete chunk, without a summary (if it fits)."""
+        end_without_summary(self._file.fd, self._good_offset, {
+            SERIALIZED_METADATA: serialize_metadata(self._metadata())})
 
     def _metadata(self) -> dict[str, Any]:
         return bagfile_information(self._topics.values(), self._mcap_path.name,
@@ -376,4 +486,12 @@ class BagWriter:
         if not force and now - self._last_yaml < _METADATA_YAML_INTERVAL:
             return
         self._last_yaml = now
-        write_metadata_yaml(self._path, self._metadata())
+        try:
+            write_metadata_yaml(self._path, self._metadata())
+        except OSError as err:
+            # the MCAP file is the record; metadata.yaml is tried again at the next chunk
+            if not self._yaml_failed:
+                self._yaml_failed = True
+                self._on_error(f'bag {self._path}: metadata.yaml not written: {_why(err)}')
+            return
+        self._yaml_failed = False

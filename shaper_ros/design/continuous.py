@@ -1,0 +1,371 @@
+"""
+Rigorous continuous-time bounds of linear outputs under a held input.
+
+On an interval of length h where the input is held at ``u``, the state of
+``xdot = A x + B u`` is smooth and so is an output ``y(t) = c x(t)``.  For
+each interval, :func:`output_bounds` returns numbers ``upper >= max y`` and
+``lower <= min y`` over the whole closed interval, within a requested
+tolerance of the true extremes.
+
+Why they are bounds
+-------------------
+Let ``p`` be the cubic Hermite interpolant of ``y`` on ``[0, h]``: it takes
+the exact values and slopes ``y(0), y'(0), y(h), y'(h)`` (``y' = c (A x +
+B u)``, from the exact states at the interval's ends).  The classical
+remainder (y is C^4 inside an interval, the input being constant) is
+
+    y(t) - p(t) = y''''(xi) t^2 (t - h)^2 / 24,   so
+    |y(t) - p(t)| <= M4 h^4 / 384,   M4 = max over [0, h] of |y''''|.
+
+The extremes of the cubic are exact (its derivative is a quadratic: its
+roots in [0, h] and the two ends are the only candidates), so ``max p +
+M4 h^4/384`` bounds ``max y`` from above whatever ``y`` does between the
+points it was evaluated at: no extremum can be missed.
+
+M4 itself is bounded from the state at the interval's midpoint ``m``:
+with ``z = [x; u]`` and ``Abar = [[A, B], [0, 0]]``, ``y''''(m + s) = cbar
+Abar^4 expm(Abar s) z_m`` for ``|s| <= h/2``, and the Taylor series of the
+exponential gives
+
+    |y''''(m + s)| <= sum_{j<J} |cbar Abar^(4+j) z_m| (h/2)^j / j!
+                      + ||cbar Abar^(4+J) D|| ||D^-1 z_m|| (h/2)^J / J!
+                        e^(||D^-1 Abar D|| h/2)
+
+(the tail of the series bounded term by term with ``||Abar^i|| <=
+||Abar||^i`` after a diagonal similarity D that balances Abar, which
+changes no value, only how tight the norms are).  Every term is computed,
+none estimated.
+
+Where the error bound ``M4 h^4/384`` exceeds the tolerance, the interval is
+split into 2^k equal parts (exact sub-interval states from the matrix
+exponential) and the bound taken on each: the error falls as h^4.  The
+states at the ends come from the exact ZOH recursion in floating point;
+its rounding (about 1e-15 of the state per step) is far below the 1e-6
+relative tolerance the designs certify to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+import scipy.linalg
+
+from .discrete import simulate_samples, zoh, zoh_fractions
+
+# Taylor terms of y'''' about the midpoint before the norm bound of the
+# tail; deepest splitting; most parts an interval is split into per level;
+# most sub-intervals of the first splitting (of intervals long against the
+# dynamics).
+_TERMS = 4
+_DEPTH = 6
+_MAX_SPLIT = 16
+_MAX_POINTS = 2_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class OutputBounds:
+    """
+    Bounds of outputs on every interval of a held-input trajectory.
+
+    Attributes
+    ----------
+    upper, lower : ndarray, shape (K, p)
+        ``upper >= max y``, ``lower <= min y`` over each closed interval.
+    at_upper, at_lower : ndarray, shape (K, p)
+        Offset (s) from the interval's start where the interpolant peaks:
+        where to look for (or constrain) the extreme.
+    error : ndarray, shape (K, p)
+        Bound of the interpolation error included in upper and lower.
+
+    """
+
+    upper: np.ndarray
+    lower: np.ndarray
+    at_upper: np.ndarray
+    at_lower: np.ndarray
+    error: np.ndarray
+
+    def peak(self) -> np.ndarray:
+        """Largest |y| bound over all intervals per output, shape (p,)."""
+        return np.maximum(self.upper.max(axis=0), -self.lower.min(axis=0))
+
+
+def output_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
+                  X: np.ndarray, u: np.ndarray, lengths,
+                  tolerance, above=None, below=None) -> OutputBounds:
+    """
+    Bound outputs ``rows @ x(t)`` over every interval of a trajectory.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+        System matrix.
+    B : ndarray, shape (r,)
+        Input vector.
+    rows : ndarray, shape (p, r)
+        Output rows.
+    X : ndarray, shape (K + 1, r)
+        Exact states at the interval ends.
+    u : ndarray, shape (K,)
+        Input held on each interval.
+    lengths : float or ndarray, shape (K,)
+        Interval lengths (s).
+    tolerance : float or ndarray, shape (p,)
+        Largest acceptable interpolation error per output (output units).
+    above, below : ndarray, shape (p,), optional
+        Only an upper bound above ``above`` (a lower bound below
+        ``below``) is refined to ``tolerance``: a bound on the safe side of
+        a level decides already.  Default: the largest (smallest) value
+        the output certainly takes, so the bounds of the intervals that
+        hold the extremes are tight and the others cheap.
+
+    Returns
+    -------
+    OutputBounds
+        Every bound is a bound; those that needed refining are within
+        ``tolerance`` of the true extreme (after at most ``_DEPTH``
+        splittings).
+
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float).ravel()
+    C = np.atleast_2d(np.asarray(rows, float))
+    X = np.asarray(X, float)
+    u = np.asarray(u, float)
+    K = u.size
+    h = np.broadcast_to(np.asarray(lengths, float), (K,)).copy()
+    p = C.shape[0]
+    tol = np.broadcast_to(np.asarray(tolerance, float), (p,))
+    if above is not None:
+        above = np.broadcast_to(np.asarray(above, float), (p,))
+        below = np.broadcast_to(np.asarray(below, float), (p,))
+    model = _Model(A, B, C)
+    # intervals long against the dynamics are split first, so that the
+    # interpolation means something before any pruning
+    first = 2.0 ** np.ceil(np.log2(np.maximum(model.norm * h, 1.0)))
+    first = np.minimum(first, max(1.0, _MAX_POINTS / max(K, 1)))
+    if (first > 1).any():
+        return _split(model, X[:-1], u, h, first.astype(int), tol,
+                      above, below, 0)
+    return _bounds(model, X[:-1], X[1:], u, h, tol, above, below, 0)
+
+
+class _Model:
+    """Powers of the augmented matrix and its balancing, computed once."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
+        r = A.shape[0]
+        self.A, self.B, self.C = A, B, C
+        Ab = np.zeros((r + 1, r + 1))
+        Ab[:r, :r] = A
+        Ab[:r, r] = B
+        _, (scale, _) = scipy.linalg.matrix_balance(Ab, permute=False,
+                                                    separate=True)
+        scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+        self.scale = scale
+        self.norm = float(np.linalg.norm(Ab / scale[:, None] * scale[None, :],
+                                         2))
+        cb = np.zeros((C.shape[0], r + 1))
+        cb[:, :r] = C
+        # rows cbar Abar^(4 + j), j = 0 .. _TERMS (the last for the tail)
+        powers = []
+        row = cb
+        for _ in range(4):
+            row = row @ Ab
+        for _ in range(_TERMS + 1):
+            powers.append(row)
+            row = row @ Ab
+        self.taylor = np.stack(powers[:_TERMS])         # (J, p, r+1)
+        self.tail = np.linalg.norm(powers[_TERMS] * scale[None, :], axis=1)
+        self.cache: dict = {}
+
+    def half_step(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        key = ('half', h)
+        if key not in self.cache:
+            self.cache[key] = zoh(self.A, self.B, 0.5 * h)
+        return self.cache[key]
+
+    def fractions(self, h: float, parts: int):
+        key = ('frac', h, parts)
+        if key not in self.cache:
+            self.cache[key] = zoh_fractions(self.A, self.B, h, parts)
+        return self.cache[key]
+
+
+def _bounds(model: _Model, Xs: np.ndarray, Xe: np.ndarray, u: np.ndarray,
+            h: np.ndarray, tol: np.ndarray, above, below,
+            depth: int) -> OutputBounds:
+    C, A, B = model.C, model.A, model.B
+    y0 = Xs @ C.T
+    y1 = Xe @ C.T
+    rate = C @ A                                      # rows c A
+    cb = C @ B
+    d0 = Xs @ rate.T + u[:, None] * cb
+    d1 = Xe @ rate.T + u[:, None] * cb
+    hh = h[:, None]
+    top, s_top, bot, s_bot = _cubic_extrema(y0, y1, d0 * hh, d1 * hh)
+    err = _error_bound(model, Xs, u, h)
+    if above is None:
+        # values the output certainly takes: the interpolant less its error
+        above = (top - err).max(axis=0)
+        below = (bot + err).min(axis=0)
+    out = OutputBounds(upper=top + err, lower=bot - err, at_upper=s_top * hh,
+                       at_lower=s_bot * hh, error=err)
+    loose = err > tol[None, :]
+    need = ((out.upper > above[None, :]) & loose
+            | (out.lower < below[None, :]) & loose).any(axis=1)
+    if depth >= _DEPTH or not need.any():
+        return out
+    idx = np.nonzero(need)[0]
+    ratio = (err[idx] / np.maximum(tol[None, :], 1e-300)).max(axis=1)
+    parts = np.clip(2 ** np.ceil(np.log2(ratio ** 0.25 * 1.2)), 2,
+                    _MAX_SPLIT).astype(int)
+    if parts.sum() > _MAX_POINTS:
+        # too many to refine at once (a move of very many periods): refine
+        # those furthest past their level; the rest keep valid, looser
+        # bounds
+        excess = np.maximum(out.upper[idx] - above[None, :],
+                            below[None, :] - out.lower[idx]).max(axis=1)
+        order = np.argsort(-excess)
+        keep = order[np.cumsum(parts[order]) <= _MAX_POINTS]
+        idx, parts = idx[keep], parts[keep]
+        if not idx.size:
+            return out
+    child = _split(model, Xs[idx], u[idx], h[idx], parts, tol, above, below,
+                   depth + 1)
+    for name in ('upper', 'lower', 'at_upper', 'at_lower', 'error'):
+        getattr(out, name)[idx] = getattr(child, name)
+    return out
+
+
+def _split(model: _Model, Xs: np.ndarray, u: np.ndarray, h: np.ndarray,
+           parts: np.ndarray, tol: np.ndarray, above, below,
+           depth: int) -> OutputBounds:
+    """Bounds of intervals split into ``parts`` equal pieces each."""
+    K, p, r = u.size, model.C.shape[0], Xs.shape[1]
+    out = OutputBounds(upper=np.empty((K, p)), lower=np.empty((K, p)),
+                       at_upper=np.empty((K, p)), at_lower=np.empty((K, p)),
+                       error=np.empty((K, p)))
+    keys = np.stack([h, parts], axis=1)
+    for key in np.unique(keys, axis=0):
+        hk, pk = float(key[0]), int(key[1])
+        sel = np.nonzero((h == hk) & (parts == pk))[0]
+        Phi, Gam = model.fractions(hk, pk)
+        # states at the part ends j = 0 .. pk of each selected interval
+        sub = np.einsum('jab,kb->kja', Phi, Xs[sel]) \
+            + u[sel, None, None] * Gam[None, :, :]
+        ends = np.concatenate([Xs[sel, None, :], sub], axis=1)
+        child = _bounds(model, ends[:, :-1].reshape(-1, r),
+                        ends[:, 1:].reshape(-1, r), np.repeat(u[sel], pk),
+                        np.full(sel.size * pk, hk / pk), tol, above, below,
+                        depth)
+        shape = (sel.size, pk, p)
+        offset = (np.arange(pk) * hk / pk)[None, :, None]
+        for name, pick in (('upper', np.argmax), ('lower', np.argmin)):
+            vals = getattr(child, name).reshape(shape)
+            where = getattr(child, 'at_' + name).reshape(shape) + offset
+            best = pick(vals, axis=1)[:, None, :]
+            getattr(out, name)[sel] = np.take_along_axis(vals, best, 1)[:, 0]
+            getattr(out, 'at_' + name)[sel] = np.take_along_axis(
+                where, best, 1)[:, 0]
+        out.error[sel] = child.error.reshape(shape).max(axis=1)
+    return out
+
+
+def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
+                 h: np.ndarray) -> np.ndarray:
+    """``M4 h^4 / 384`` per interval and output (see the module text)."""
+    p = model.C.shape[0]
+    out = np.empty((u.size, p))
+    for hk in np.unique(h):
+        sel = h == hk
+        G, H = model.half_step(float(hk))
+        zm = np.concatenate([Xs[sel] @ G.T + u[sel, None] * H,
+                             u[sel, None]], axis=1)        # (k, r+1)
+        half = 0.5 * float(hk)
+        m4 = np.zeros((zm.shape[0], p))
+        for j in range(_TERMS):
+            m4 += np.abs(zm @ model.taylor[j].T) * (
+                half ** j / math.factorial(j))
+        znorm = np.linalg.norm(zm / model.scale[None, :], axis=1)
+        tail = (half ** _TERMS / math.factorial(_TERMS)
+                * math.exp(min(model.norm * half, 700.0)))
+        m4 += znorm[:, None] * model.tail[None, :] * tail
+        out[sel] = m4 * float(hk) ** 4 / 384.0
+    return out
+
+
+def _cubic_extrema(y0, y1, g0, g1):
+    """
+    Return the extremes over s in [0, 1] of a cubic given at its ends.
+
+    Values y0, y1 and slopes g0, g1 (per unit s) at the ends; arrays of one
+    shape.
+
+    Returns
+    -------
+    top, s_top, bottom, s_bottom : ndarray
+        Largest and smallest value and where (s in [0, 1]).
+
+    """
+    a1 = g0
+    a2 = 3.0 * (y1 - y0) - 2.0 * g0 - g1
+    a3 = 2.0 * (y0 - y1) + g0 + g1
+    # p'(s) = a1 + 2 a2 s + 3 a3 s^2: roots by the stable formula
+    qa, qb, qc = 3.0 * a3, 2.0 * a2, a1
+    with np.errstate(divide='ignore', invalid='ignore'):
+        disc = qb * qb - 4.0 * qa * qc
+        root = np.sqrt(np.maximum(disc, 0.0))
+        q = -0.5 * (qb + np.where(qb >= 0, root, -root))
+        r1 = np.where(qa != 0, q / qa, np.where(qb != 0, -qc / qb, 0.0))
+        r2 = np.where(q != 0, qc / q, 0.0)
+    real = disc >= 0
+    cands = [np.zeros_like(y0), np.ones_like(y0),
+             np.where(real, np.clip(np.nan_to_num(r1), 0.0, 1.0), 0.0),
+             np.where(real, np.clip(np.nan_to_num(r2), 0.0, 1.0), 0.0)]
+    S = np.stack(cands)
+    P = y0 + S * (a1 + S * (a2 + S * a3))
+    i_top = P.argmax(axis=0)[None]
+    i_bot = P.argmin(axis=0)[None]
+    top = np.take_along_axis(P, i_top, 0)[0]
+    bot = np.take_along_axis(P, i_bot, 0)[0]
+    return (top, np.take_along_axis(S, i_top, 0)[0], bot,
+            np.take_along_axis(S, i_bot, 0)[0])
+
+
+def trajectory_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
+                      x0: np.ndarray, u: np.ndarray, sample_time: float,
+                      tolerance) -> tuple[OutputBounds, np.ndarray]:
+    """
+    Simulate a ZOH profile exactly and bound its outputs on every interval.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Continuous model (physical units).
+    rows : ndarray, shape (p, r)
+        Output rows.
+    x0 : ndarray, shape (r,)
+        Initial state.
+    u : ndarray, shape (N,)
+        Profile values.
+    sample_time : float
+        Ts (s).
+    tolerance : float or ndarray, shape (p,)
+        See :func:`output_bounds`.
+
+    Returns
+    -------
+    bounds : OutputBounds
+    states : ndarray, shape (N + 1, r)
+        States at the samples.
+
+    """
+    G, H = zoh(A, B, sample_time)
+    X = simulate_samples(G, H, np.asarray(u, float), np.asarray(x0, float))
+    return output_bounds(A, B, rows, X, u, sample_time, tolerance), X
+
+
+__all__ = ['OutputBounds', 'output_bounds', 'trajectory_bounds']

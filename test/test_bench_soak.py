@@ -1,0 +1,56 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+shaper-bench-soak: its figures' arithmetic, and a short run end to end.
+
+The soak itself (10 minutes at 1 kHz) is a benchmark, run by hand; here a
+few seconds at a low rate check that it starts the three nodes, counts,
+samples and stops them cleanly.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from shaper_ros.bench import soak_bench
+
+
+def test_slope_is_megabytes_per_hour():
+    # 0.5 MB per minute, exactly, plus a sample that is missing
+    samples = [(60.0 * k, 100.0 + 0.5 * k) for k in range(6)]
+    assert soak_bench.slope_mb_per_hour(samples + [(400.0, None)]) == \
+        pytest.approx(30.0, rel=1e-9)
+    assert soak_bench.slope_mb_per_hour(samples[:2]) is None
+
+
+def test_period_errors_of_a_jittered_stream():
+    period_ns = 1_000_000
+    stamps = np.arange(1001, dtype=np.int64) * period_ns
+    stamps[500] += 300_000                  # one tick 0.3 ms late
+    errors = soak_bench.period_errors(stamps, 1000.0)
+    # the late tick makes one period 0.3 ms long and the next 0.3 ms short
+    assert errors['max_ms'] == pytest.approx(0.3, abs=1e-9)
+    assert errors['p50_ms'] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_short_soak_runs_and_counts(ros, capsys):
+    code = soak_bench.main(['--duration', '6', '--rate', '200',
+                            '--redesign-period', '3', '--sample-period', '1',
+                            '--json', '--quiet'])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    forces = out['forces']
+    # 200 Hz for 6 s: about 1200 sent, none lost on loopback
+    assert 1000 <= forces['sent'] <= 1400
+    assert forces['dropped_probe'] == 0 and forces['dropped_recorder'] == 0
+    assert forces['dropped_simulator'] == 0
+    assert abs(forces['integrated'] - forces['sent']) <= 20
+    assert out['redesigns']['done'] >= 2 and out['redesigns']['failed'] == 0
+    assert set(out['memory']) == {'shaper', 'worker', 'simulator',
+                                  'recorder', 'bench'}
+    assert all(len(m['samples']) >= 5 for m in out['memory'].values())
+    assert out['bag']['bytes'] > 0
+    assert out['exit_codes'] == {'shaper': 0, 'simulator': 0, 'recorder': 0}

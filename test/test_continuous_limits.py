@@ -1,0 +1,272 @@
+# Copyright 2026 shaper_ros maintainers
+# Licensed under the Apache License, Version 2.0
+
+"""
+Limits held in continuous time (issue 9, items 1 and 5).
+
+The bound of shaper_ros.design.continuous is compared with an independent
+evaluation written here: the exact solution on a dense grid of each
+interval (scipy's expm of the augmented matrix, builders.fine_states)
+refined around its maximum by golden-section search on the exact state at
+any time; for the undamped two-mass deflection, with the closed form of a
+sinusoid about its particular value.  The designs are then simulated the
+same way: their outputs stay within the limits at every time (to 1e-6 of
+the limit), where the paper's sample convention exceeds them between the
+samples.  A design whose certificate fails is never ``optimal``.
+"""
+
+from builders import (chain_matrices, DEFLECTION, fine_states,
+                      sample_states, second_order, two_mass, zoh)
+import numpy as np
+import pytest
+import scipy.linalg
+
+from shaper_ros import paper
+from shaper_ros.design import (design_profile, lazy, output_bounds,
+                               parameter_samples, spec_from_dict)
+from shaper_ros.design.checks import certify_limits
+from shaper_ros.nodes.worker import run_design
+
+REL = 1e-6                 # the certificate's tolerance (of the limit)
+
+
+def exact_state(A, B, x, u, tau):
+    """State tau after x under the held input u (expm, Van Loan)."""
+    r = A.shape[0]
+    M = np.zeros((r + 1, r + 1))
+    M[:r, :r], M[:r, r] = A, B
+    E = scipy.linalg.expm(M * tau)
+    return E[:r, :r] @ x + E[:r, r] * u
+
+
+def dense_extremes(A, B, row, u, dt, x0, substeps=400):
+    """
+    Return the max and min of row . x on every interval.
+
+    A dense grid, then golden section on the exact solution around the
+    grid's best point.
+    """
+    N = u.size
+    _, X, _ = fine_states(A, B, u, dt, x0, substeps)
+    Y = (X @ row)[:-1].reshape(N, substeps)
+    Y = np.concatenate([Y, (X[substeps::substeps] @ row)[:, None]], axis=1)
+    Xs = sample_states(A, B, u, dt, x0)
+    out = []
+    h = dt / substeps
+    for sign in (1.0, -1.0):
+        best = (sign * Y).max(axis=1)
+        for k in np.argsort(-best)[:3]:        # the intervals that matter
+            j = int(np.argmax(sign * Y[k]))
+            a, b = max(0.0, (j - 1) * h), min(dt, (j + 1) * h)
+            f = (lambda t: -sign * row @ exact_state(A, B, Xs[k], u[k], t))
+            g = (np.sqrt(5) - 1) / 2
+            c, d = b - g * (b - a), a + g * (b - a)
+            for _ in range(60):
+                if f(c) < f(d):
+                    b, d = d, c
+                    c = b - g * (b - a)
+                else:
+                    a, c = c, d
+                    d = a + g * (b - a)
+            best[k] = max(best[k], -f(0.5 * (a + b)))
+        out.append(sign * best)
+    return out[0], out[1]
+
+
+def random_profile(rng, N):
+    """Bang-bang pieces, a smooth piece and noise: a ZOH force."""
+    t = np.linspace(0, 1, N)
+    u = np.sign(np.sin(2 * np.pi * rng.uniform(1, 4) * t + rng.uniform(0, 6)))
+    u[N // 3:N // 2] = np.cos(7 * t[N // 3:N // 2])
+    return u + 0.3 * rng.standard_normal(N)
+
+
+@pytest.mark.parametrize('seed', range(6))
+@pytest.mark.parametrize('turn', [0.02, 0.3, 3.0, 40.0])
+def test_bounds_contain_and_meet_the_exact_extremes(seed, turn):
+    # turn: radians the fastest mode turns per interval
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 5))
+    masses = rng.uniform(0.2, 3.0, n)
+    springs = rng.uniform(0.5, 20.0, n - 1)
+    dampers = rng.uniform(0.0, 0.3, n - 1) * (seed % 2)
+    M, C, K = chain_matrices(masses, springs, dampers)
+    A, B = second_order(M, C, K, np.eye(n)[0])
+    omega = np.abs(np.linalg.eigvals(A)).max()
+    dt = turn / omega
+    N = 40
+    u = random_profile(rng, N)
+    x0 = rng.standard_normal(2 * n) * 0.1
+    rows = rng.standard_normal((2, 2 * n))
+    X = sample_states(A, B, u, dt, x0)
+    scale = np.abs(X @ rows.T).max(axis=0)
+    ob = output_bounds(A, B, rows, X, u, dt, 1e-9 * scale)
+    for i, row in enumerate(rows):
+        top, bottom = dense_extremes(A, B, row, u, dt, x0,
+                                     substeps=max(64, int(40 * turn)))
+        # bounds, on every interval
+        assert np.all(ob.upper[:, i] >= top - 1e-12 * scale[i])
+        assert np.all(ob.lower[:, i] <= bottom + 1e-12 * scale[i])
+        # and tight at the extremes of the whole trajectory
+        assert ob.upper[:, i].max() == pytest.approx(top.max(),
+                                                     abs=1e-8 * scale[i])
+        assert ob.lower[:, i].min() == pytest.approx(bottom.min(),
+                                                     abs=1e-8 * scale[i])
+
+
+def test_bound_of_a_sinusoid_is_its_closed_form():
+    # undamped two masses: y = x1 - x2 obeys y'' = -2 y + u on each
+    # interval, so y = yp + R cos(w t - phi), yp = u / 2: the peak is
+    # yp + R if w t = phi (mod 2 pi) falls in the interval, else an end
+    A, B = two_mass()
+    w = np.sqrt(2.0)
+    rng = np.random.default_rng(3)
+    N, dt = 30, 0.9
+    u = rng.uniform(-1, 1, N)
+    x0 = np.array([0.05, -0.05, 0.1, 0.0])
+    X = sample_states(A, B, u, dt, x0)
+    ob = output_bounds(A, B, DEFLECTION[None, :], X, u, dt, 1e-12)
+    tops, bottoms = [], []
+    for k in range(N):
+        yp = u[k] / 2
+        y0, y1 = DEFLECTION @ X[k], DEFLECTION @ X[k + 1]
+        v0 = DEFLECTION @ (A @ X[k] + B * u[k])
+        R = np.hypot(y0 - yp, v0 / w)
+        phi = np.arctan2(v0 / w, y0 - yp) % (2 * np.pi)
+        tops.append(yp + R if phi <= w * dt else max(y0, y1))
+        trough = (phi + np.pi) % (2 * np.pi)
+        bottoms.append(yp - R if trough <= w * dt else min(y0, y1))
+    assert np.all(ob.upper[:, 0] >= np.array(tops) - 1e-14)
+    assert np.all(ob.lower[:, 0] <= np.array(bottoms) + 1e-14)
+    assert ob.upper.max() == pytest.approx(max(tops), abs=1e-11)
+    assert ob.lower.min() == pytest.approx(min(bottoms), abs=1e-11)
+
+
+# -- designs: the limits at every time ----------------------------------------
+def _benchmark(limits, **changes):
+    data = paper.benchmark_data('time_optimal', 'continuous', limits=limits,
+                                intervals=300)
+    data.update(changes)
+    return spec_from_dict(data)
+
+
+@pytest.fixture(scope='module')
+def strong_force():
+    """Design the benchmark with input_limit 1e4 in both conventions."""
+    return {lim: design_profile(_benchmark(lim, input_limit=1.0e4))
+            for lim in ('samples', 'continuous')}
+
+
+def _peak(profile, row, A=None, B=None, x0=None):
+    A, B = (two_mass() if A is None else (A, B))
+    x0 = np.zeros(A.shape[0]) if x0 is None else x0
+    top, bottom = dense_extremes(A, B, row, profile.values,
+                                 profile.sample_time, x0, substeps=64)
+    return max(top.max(), -bottom.min())
+
+
+def test_sample_convention_exceeds_between_samples(strong_force):
+    # the paper's convention holds the samples only: with a strong force
+    # the deflection swings far past the limit between them
+    r = strong_force['samples']
+    assert r.status == 'optimal', r.message
+    assert _peak(r.raw_profile, DEFLECTION) > 1.3 * paper.BENCHMARK[
+        'constraints'][0]['limit']
+    assert certify_limits(r.spec, r.raw_profile)      # the check says so
+
+
+@pytest.mark.parametrize('input_limit', [1.0, 1.0e4])
+def test_continuous_design_holds_the_limit_at_every_time(input_limit,
+                                                         strong_force):
+    r = strong_force['continuous'] if input_limit > 1 else \
+        design_profile(_benchmark('continuous'))
+    assert r.status == 'optimal', r.message
+    delta = 0.15
+    for profile in (r.profile, r.raw_profile):
+        assert _peak(profile, DEFLECTION) <= delta * (1 + REL)
+    # the terminal state is the target
+    X = sample_states(*two_mass(), r.profile.values, r.profile.sample_time,
+                      np.zeros(4))
+    assert np.abs(X[-1] - [1, 1, 0, 0]).max() <= 1e-5
+    # the price is visible: the sample-only final time is reported
+    assert r.to_dict()['final_time_samples'] <= r.final_time * (1 + 4e-5)
+
+
+def test_three_mass_damped_holds_both_limits(three_mass_data,
+                                             three_mass_time_optimal):
+    r = three_mass_time_optimal
+    assert r.spec.design.limits == 'continuous'
+    p = three_mass_data['plant']
+    M, C, K = chain_matrices(p['masses'], p['springs'], p['dampers'])
+    A, B = second_order(M, C, K, np.eye(3)[0])
+    for c in three_mass_data['constraints']:
+        peak = _peak(r.profile, np.array(c['output'], float), A, B)
+        assert peak <= c['limit'] * (1 + REL), c['name']
+
+
+def test_four_mass_chain_holds_its_limits():
+    data = {
+        'name': 'four', 'input_limit': 3.0,
+        'plant': {'masses': [1.0, 0.5, 0.8, 0.3],
+                  'springs': [6.0, 4.0, 9.0], 'dampers': [0.05, 0.0, 0.1]},
+        'move': {'from': [0, 0, 0, 0], 'to': [0.4, 0.4, 0.4, 0.4]},
+        'constraints': [
+            {'name': 'd1', 'output': [1, -1, 0, 0, 0, 0, 0, 0],
+             'limit': 0.03},
+            {'name': 'd3', 'output': [0, 0, 1, -1, 0, 0, 0, 0],
+             'limit': 0.01}],
+        'design': {'intervals': 240}}
+    r = design_profile(spec_from_dict(data))
+    assert r.status == 'optimal', r.message
+    M, C, K = chain_matrices(*[data['plant'][k] for k in
+                               ('masses', 'springs', 'dampers')])
+    A, B = second_order(M, C, K, np.eye(4)[0])
+    for c in data['constraints']:
+        row = np.array(c['output'], float)
+        assert _peak(r.profile, row, A, B) <= c['limit'] * (1 + REL)
+
+
+def test_minimax_holds_F_on_every_sampled_plant():
+    spec = paper.benchmark_spec('minimax', intervals=200, limits='continuous',
+                                final_time=6.6057, **paper.MINIMAX1)
+    r = design_profile(spec)
+    assert r.status == 'optimal', r.message
+    samples = design_profile(spec.with_design(limits='samples'))
+    assert samples.objective <= r.objective * (1 + 1e-9)
+    for values in parameter_samples(spec):
+        A, B = two_mass(k=values['k1'])
+        peak = _peak(r.raw_profile, DEFLECTION, A, B)
+        assert peak <= r.objective * 0.15 * (1 + REL)
+    # the delivered profile reaches at most the F it reports either
+    assert r.worst_case_output <= r.objective * 0.15 * (1 + REL)
+
+
+# -- honest failure -------------------------------------------------------------
+def test_uncertified_design_is_never_optimal(monkeypatch):
+    # no re-solve allowed: the LP's first answer exceeds between samples
+    monkeypatch.setattr(lazy, 'MAX_ROUNDS', 0)
+    spec = _benchmark('continuous', input_limit=1.0e4)
+    r = design_profile(spec)
+    assert r.status == 'numerical_error'
+    assert 'continuous-time limits' in r.message
+    assert r.profile is None
+    out = run_design(spec.to_dict())               # the node's worker
+    assert out['ok'] is False and 'profile' not in out
+    assert 'continuous-time limits' in out['message']
+
+
+def test_certificate_names_the_limit_that_fails(strong_force):
+    r = strong_force['samples']
+    message = certify_limits(r.spec, r.raw_profile)
+    assert message.startswith('deflection exceeds its limit by')
+    assert 'continuous time' in message
+
+
+def test_zoh_of_the_builders_is_the_packages():
+    # the independent evaluation above uses the builders' expm
+    A, B = two_mass()
+    G, H = zoh(A, B, 0.3)
+    E = scipy.linalg.expm(np.block([[A, B[:, None]], [np.zeros((1, 5))]])
+                          * 0.3)
+    assert G == pytest.approx(E[:4, :4], abs=1e-15)
+    assert H == pytest.approx(E[:4, 4], abs=1e-15)
