@@ -276,6 +276,9 @@ def run(args, say, folder: Path) -> dict:
             say(f'waiting for the nodes ({rate:g} Hz)')
             wait_for(lambda: probe.count() > rate, 120,
                      what='force messages from the shaper')
+            # the schedule starts after the start-up design: a redesign
+            # asked for while it runs is refused, which is not a failure
+            wait_for(_designed(node), 300, what='the start-up design')
             services.call('reset')
             t0_ns, t0 = time.time_ns(), time.monotonic()
             samples: dict[str, list] = {k: [] for k in
@@ -390,6 +393,18 @@ def run(args, say, folder: Path) -> dict:
 
 def _figure(value, spec: str = '.3g') -> str:
     return '-' if value is None else format(value, spec)
+
+
+def _designed(node) -> 'callable':
+    """Return a predicate: the shaper's latched design report has come."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from .. import interface
+    seen: list = []
+    node.create_subscription(
+        DiagnosticStatus, interface.absolute(interface.DESIGN_REPORT),
+        seen.append, interface.LATCHED)
+    return lambda: bool(seen)
 
 
 def print_report(out: dict) -> None:

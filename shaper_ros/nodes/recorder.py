@@ -34,6 +34,7 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                        ReliabilityPolicy)
 
+from .force_input import SequenceGaps
 from .parameters import declare, ParamInfo
 from .periodic import PeriodicThread
 from .rclpy_compat import PolledGroup, take_all
@@ -123,6 +124,9 @@ class Recorder(Node):
         self._closed = False
         self._write_failed = False
         self._rejected: dict[str, int] = {}
+        # messages lost before they reached us (publisher sequence gaps)
+        self._gaps: dict[str, SequenceGaps] = {}
+        self._lost: dict[str, int] = {}
         self.get_logger().info(
             f'recording {sorted(self._wanted) if not self._everything else "every topic"} '
             f'to {self.writer.path}')
@@ -201,6 +205,7 @@ class Recorder(Node):
             for topic, sub in self._subs.items():
                 for data, info in take_all(sub):
                     count += 1
+                    self._count_gap(topic, info)
                     try:
                         self.writer.write(topic, data,
                                           info['received_timestamp'],
@@ -214,6 +219,17 @@ class Recorder(Node):
             except BagWriteError as exc:
                 self._report_failure(exc)
         return count
+
+    def _count_gap(self, topic: str, info: dict) -> None:
+        """Count messages lost in transport; warn at the first loss."""
+        gaps = self._gaps.setdefault(topic, SequenceGaps())
+        lost = gaps.add(info.get('publication_sequence_number'))
+        if lost > 0:
+            if topic not in self._lost:
+                self.get_logger().warning(
+                    f'{topic}: {lost} message(s) lost before the recorder '
+                    'took them (publisher sequence gap); counted')
+            self._lost[topic] = self._lost.get(topic, 0) + lost
 
     def _report_failure(self, exc: BagWriteError) -> None:
         """Log the first failed write at once (the writer counts the rest)."""
@@ -254,6 +270,9 @@ class Recorder(Node):
         if self._rejected:
             text += (f'; {sum(self._rejected.values())} messages not recorded '
                      f'(refused by the writer) {dict(sorted(self._rejected.items()))}')
+        if self._lost:
+            text += (f'; {sum(self._lost.values())} messages lost in '
+                     f'transport {dict(sorted(self._lost.items()))}')
         if rclpy.ok(context=self.context):
             log = self.get_logger()
             (log.error if failure else log.info)(text)
