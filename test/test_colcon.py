@@ -75,10 +75,13 @@ def test_ament_index_and_executables(workspace):
 def test_installed_shaper_node_runs(workspace, ros, tmp_path):
     prefix = workspace / 'install' / 'shaper_ros'
     site = next(prefix.glob('lib/python3*/site-packages'))
+    # rcutils writes each log line at once (no buffer lost at SIGTERM)
     env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix),
+               RCUTILS_LOGGING_BUFFERED_STREAM='0',
                PYTHONPATH=os.pathsep.join(
                    [str(site), os.environ.get('PYTHONPATH', '')]))
-    log = open(tmp_path / 'node.log', 'w')
+    log_path = tmp_path / 'node.log'
+    log = open(log_path, 'w')
     proc = subprocess.Popen(
         [str(prefix / 'lib' / 'shaper_ros' / 'shaper_node'), '--ros-args',
          '-r', '__node:=shaper_colcon', '-p', 'publish_rate:=50.0',
@@ -93,11 +96,13 @@ def test_installed_shaper_node_runs(workspace, ros, tmp_path):
         with spinning(probe):
             wait_for(lambda: len(forces) >= 10 and reports, 120,
                      what='the installed node publishing its design')
+            # it ran the installed copy of the package, which says so
+            wait_for(lambda: 'designed; in service' in log_path.read_text(),
+                     60, what='the installed node logging its design')
         assert proc.poll() is None
     finally:
         proc.terminate()
         proc.wait(timeout=15)
         log.close()
-    text = (tmp_path / 'node.log').read_text()
-    # it ran the installed copy of the package
-    assert 'designed; in service' in text, text[-2000:]
+    text = log_path.read_text()
+    assert 'Traceback' not in text, text[-2000:]
