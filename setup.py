@@ -26,7 +26,7 @@ setup(
                       'mcap', 'mcap-ros2-support', 'matplotlib'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest', 'hypothesis', 'rosbags', 'hypothesis',
+        'test': ['pytest', 'hypothesis', 'rosbags',
                  'ros-ament-flake8==0.17.3', 'ros-ament-pep257==0.17.3',
                  'pydocstyle', 'flake8-blind-except', 'flake8-builtins',
                  'flake8-class-newline', 'flake8-comprehensions',

@@ -255,6 +255,17 @@ def test_uncertified_design_is_never_optimal(monkeypatch):
     assert 'continuous-time limits' in out['message']
 
 
+def test_uncertified_minimax_is_never_optimal(monkeypatch):
+    monkeypatch.setattr(lazy, 'MAX_ROUNDS', 0)
+    spec = paper.benchmark_spec('minimax', intervals=100,
+                                limits='continuous', final_time=6.6057,
+                                **paper.MINIMAX1)
+    r = design_profile(spec)
+    assert r.status == 'numerical_error'
+    assert 'continuous-time limits still fail' in r.message
+    assert r.profile is None
+
+
 def test_certificate_names_the_limit_that_fails(strong_force):
     r = strong_force['samples']
     message = certify_limits(r.spec, r.raw_profile)
@@ -270,3 +281,23 @@ def test_zoh_of_the_builders_is_the_packages():
                           * 0.3)
     assert G == pytest.approx(E[:4, :4], abs=1e-15)
     assert H == pytest.approx(E[:4, 4], abs=1e-15)
+
+
+def test_node_refuses_a_profile_file_that_breaks_the_limit(strong_force,
+                                                           tmp_path):
+    # the sample-only design exceeds between samples (dense simulation here)
+    r = strong_force['samples']
+    assert _peak(r.profile, DEFLECTION) > 0.15 * (1 + 1e-3)
+    path = tmp_path / 'samples.csv'
+    r.profile.to_csv(path)
+    served = run_design(r.spec.to_dict(), str(path))
+    assert served['ok'] is True                    # samples: the paper's way
+    strict = r.spec.with_design(limits='continuous').to_dict()
+    out = run_design(strict, str(path))
+    assert out['ok'] is False and out['status'] == 'bad_profile'
+    assert 'profile' not in out
+    assert 'deflection exceeds its limit' in out['message']
+    # the certified profile of the same spec is served
+    path2 = tmp_path / 'continuous.csv'
+    strong_force['continuous'].profile.to_csv(path2)
+    assert run_design(strict, str(path2))['ok'] is True

@@ -117,3 +117,21 @@ def test_node_parameters_with_a_sample_time():
     # and back: the spec's parameters reproduce it
     again = {**values, **parameters_from_spec(spec.to_dict())}
     assert spec_from_dict(spec_data(again, 'node')).design == spec.design
+
+
+def test_budget_is_checked_at_every_number_of_steps_tried(monkeypatch):
+    # the spec is checked at the rigid-body N (tf >= 2 sqrt(2 * 1 / 1) s,
+    # unit masses and force: about 57 steps of 0.05 s); the search needs
+    # about 119 (tf = 5.94 s, the paper)
+    from shaper_ros.design import budget
+    spec = paper.benchmark_spec(limits='samples').with_design(
+        sample_time=TS)
+    size = budget.estimate(
+        masses=2, method='time_optimal', intervals=119, oversample=1,
+        constraints=1, sensitivities=0, samples=1, damped=False,
+        polygon_sides=8)
+    monkeypatch.setattr(budget, 'MAX_TRAJECTORY_VALUES',
+                        size.trajectory_values // 2)
+    with pytest.raises(SpecError, match=r'^design\.sample_time: expected a '
+                       r'step that keeps the design within its size limits'):
+        design_profile(spec)

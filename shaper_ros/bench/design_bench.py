@@ -7,8 +7,11 @@ it runs in this process:
 - the project's design as a user gets it (continuous-time limits,
   certified), median wall and CPU time of ``--repeat`` runs;
 - the converged optimum it must be close to: the same design on the full
-  grid (one force value per sample, whatever N) with a search tolerance of
-  1e-9, where N <= ``--reference-max``;
+  grid (one force value per sample) at ``--reference-n`` samples with a
+  search tolerance of 1e-9 (the discrete optimum converges like N^-1.3, so
+  the optimum at N = 2000 is the continuous-time one to about 1e-5), and,
+  where N <= ``--reference-max``, the same at N itself (what holding the
+  force over groups of samples above N = 1000 costs);
 - where N <= ``--baseline-max``, the paper's method (condensed LP of Eqs.
   9/12 with bisection; ``shaper_ros.bench.paper_method``) beside the
   project's design in the paper's sample convention, whose converged
@@ -66,10 +69,14 @@ def build_parser() -> argparse.ArgumentParser:
                    default=1000,
                    help='largest N for the baseline (dense rows grow as '
                         'N^2; default 1000)')
+    p.add_argument('--reference-n', type=number_in(int, 10, 200000),
+                   default=2000,
+                   help='N of the converged optimum (full grid, tolerance '
+                        '1e-9; default 2000)')
     p.add_argument('--reference-max', type=number_in(int, 0, 200000),
-                   default=6000,
-                   help='largest N of the converged reference on the full '
-                        'grid (default 6000)')
+                   default=2000,
+                   help='largest N also compared with its own full grid '
+                        '(default 2000)')
     p.add_argument('--no-memory', action='store_true',
                    help='skip the peak-memory run of the largest N')
     p.add_argument('--json', action='store_true',
@@ -104,8 +111,23 @@ def _value(result, name: str) -> float:
     return result.objective if name == 'minimax' else result.final_time
 
 
-def run_case(name: str, N: int, args, say, tf_robust: float | None) -> dict:
-    """Time one design at one N; its reference and the baseline."""
+def converged(name: str, N: int, tf_robust: float | None) -> float:
+    """Return the design's optimum on the full grid of N, to 1e-9."""
+    spec = _spec(name, N, tf_robust, 'continuous')
+    tight = spec if name == 'minimax' else \
+        spec.with_design(time_tolerance=1e-9)
+    level = grid.EXACT_LEVEL
+    grid.EXACT_LEVEL = 10 ** 9        # one force value per sample
+    try:
+        ref = design_profile(tight)
+    finally:
+        grid.EXACT_LEVEL = level
+    return _value(ref, name)
+
+
+def run_case(name: str, N: int, args, say, tf_robust: float | None,
+             reference: float | None = None) -> dict:
+    """Time one design at one N; its references and the baseline."""
     say(f'{name} N = {N}: project')
     spec = _spec(name, N, tf_robust, 'continuous')
     result, wall, cpu = _timed(spec, args.repeat)
@@ -120,21 +142,15 @@ def run_case(name: str, N: int, args, say, tf_robust: float | None) -> dict:
     else:
         row['final_time'] = result.final_time
         row['final_time_samples'] = result.extra.get('final_time_samples')
+    if reference is not None:
+        row['converged'] = reference
+        row['rel_error'] = row['value'] / reference - 1.0
     if N <= args.reference_max:
-        say(f'{name} N = {N}: converged reference on the full grid')
-        tight = spec if name == 'minimax' else \
-            spec.with_design(time_tolerance=1e-9)
-        level = grid.EXACT_LEVEL
-        grid.EXACT_LEVEL = 10 ** 9        # one force value per sample
-        try:
-            ref = design_profile(tight)
-        finally:
-            grid.EXACT_LEVEL = level
-        row['converged'] = _value(ref, name)
-        row['rel_error'] = row['value'] / row['converged'] - 1.0
+        say(f'{name} N = {N}: its own full grid, to 1e-9')
+        row['full_grid'] = converged(name, N, tf_robust)
+        row['full_grid_rel_error'] = row['value'] / row['full_grid'] - 1.0
         if name != 'minimax':
-            row['converged_final_time_bracket'] = list(ref.bracket)
-            row['tf_rel_error'] = row['rel_error']
+            row['tf_rel_error'] = row['full_grid_rel_error']
     if N <= args.baseline_max:
         _baseline(row, name, N, args, say, tf_robust)
     return row
@@ -188,7 +204,7 @@ def _cell(value, width: int, spec: str) -> str:
 def _format(rows: list[dict]) -> str:
     lines = [f"{'design':<10} {'N':>6} {'wall s':>8} {'cpu s':>7} "
              f"{'target':>7} {'before':>7} {'LPs':>4} {'value':>11} "
-             f"{'rel err':>9} {'samples':>11} {'base s':>8} "
+             f"{'vs conv':>9} {'vs full':>9} {'samples':>11} {'base s':>8} "
              f"{'speedup':>8} {'cost/N':>7}"]
     prev: dict = {}
     for r in rows:
@@ -196,7 +212,8 @@ def _format(rows: list[dict]) -> str:
         target = _cell(TARGETS.get(key), 7, '.2f')
         before = _cell(PRE_ISSUE.get(key), 7, '.2f') if key not in \
             PRE_ISSUE or PRE_ISSUE[key] is not None else f"{'failed':>7}"
-        err = _cell(r.get('rel_error'), 9, '.1e')
+        err = _cell(r.get('rel_error'), 9, '.1e') + ' ' + \
+            _cell(r.get('full_grid_rel_error'), 9, '.1e')
         samples = _cell(r.get('final_time_samples',
                               r.get('objective_samples')), 11, '.7f')
         base = _cell(r.get('baseline_seconds'), 8, '.3f') + ' ' + \
@@ -226,8 +243,10 @@ def main(argv=None) -> int:
         say('robust design at N = 500 for the minimax final time')
         tf_robust = design_profile(paper.benchmark_spec('robust')).final_time
     for name in args.designs:
+        say(f'{name}: converged optimum at N = {args.reference_n}')
+        reference = converged(name, args.reference_n, tf_robust)
         for N in args.sizes:
-            rows.append(run_case(name, N, args, say, tf_robust))
+            rows.append(run_case(name, N, args, say, tf_robust, reference))
     memory = []
     if not args.no_memory:
         for name in args.designs:
@@ -241,9 +260,11 @@ def main(argv=None) -> int:
     print('\nwall/cpu s: median of the project design (continuous-time '
           'limits, certified); target: issue 9 on 2 cores; before: '
           f'{PRE_ISSUE_NOTE}.')
-    print('value: tf (s) or minimax F; rel err: against the converged '
-          'optimum (full grid, search to 1e-9); samples: the same in the '
-          "paper's sample convention; base s: the paper's method (condensed "
+    print('value: tf (s) or minimax F; vs conv: against the converged '
+          f'optimum (full grid of N = {args.reference_n}, search to 1e-9); '
+          'vs full: against the full grid of the same N (what grouping the '
+          "samples costs); samples: the same in the paper's sample "
+          "convention; base s: the paper's method (condensed "
           'LP, bisection), speedup against the project in the sample '
           'convention; cost/N: (cpu_N / cpu_prev) / (N / N_prev), 1 = '
           'linear.')

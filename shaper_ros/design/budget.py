@@ -16,6 +16,7 @@ are far inside them.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Any, Sequence
@@ -245,6 +246,29 @@ def check_spec(plant: Any, constraints: Sequence, uncertainty: Sequence,
         sensitivities=len(uncertainty),
         samples=sample_count([u.samples for u in uncertainty]),
         damped=damped, polygon_sides=design.polygon_sides))
+
+
+def check_intervals(spec: Any, intervals: int) -> None:
+    """
+    :func:`check_spec` of a validated spec at ``intervals`` steps.
+
+    With ``design.sample_time`` the number of steps is found by the search,
+    so the budget is checked again for each N it tries.
+
+    Raises
+    ------
+    SpecError
+        Keyed ``design.sample_time``, if a limit is exceeded at that N.
+
+    """
+    try:
+        check_spec(spec.plant, spec.constraints, spec.uncertainty,
+                   dataclasses.replace(spec.design, intervals=int(intervals)))
+    except SpecError as exc:
+        raise SpecError('design.sample_time', f'a step that keeps the design '
+                        f'within its size limits ({exc})', spec.design.
+                        sample_time, detail=f'N = {int(intervals)} steps'
+                        ) from None
 
 
 def representable(plant: Any, key: str) -> Any:

@@ -17,11 +17,11 @@ from typing import Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from .blocks import block_model
 from .continuous import output_bounds
 from .discrete import sensitivity_system, simulate_samples, zoh
 from .evaluate import profile_states
 from .force_profile import Profile
+from .modal import block_model
 from .plant import rigid_body_time
 from .postprocess import Dechattered
 from .spec import DesignSpec

@@ -19,10 +19,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .blocks import (add_block, Block, block_model, input_scale,
-                     point_terms, sample_terms)
+from .blocks import add_block, Block, point_terms, sample_terms
 from .grid import Grid
 from .lp import INF, LinearProgram, LPBuilder
+from .modal import block_model, input_scale
 from .spec import DesignSpec, OutputLimit
 
 

@@ -119,8 +119,9 @@ class LazyOutcome:
     converged : bool
         The last solution holds its levels in continuous time.
     lp_seconds : float
-        Time in HiGHS over all solves.
+        Time in HiGHS over the re-solves (not the first solve).
     iterations : int
+        Iterations of the re-solves.
 
     """
 
@@ -281,7 +282,7 @@ def solve_lazy(spec: DesignSpec, dlp: DesignLP, session: LPSession,
     sol = first
     tf = dlp.final_time
     rounds = added = 0
-    seconds, iterations = sol.seconds, sol.iterations
+    seconds, iterations = 0.0, 0
     excess = float('nan')
     while sol.ok and not stop(sol):
         new, excess = check(spec, dlp, sol.x, models, continuous)

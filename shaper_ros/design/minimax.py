@@ -112,11 +112,12 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
                                 f'{out.rounds} re-solves)'), out.solution))
         sol = out.solution
         if sol.ok and not out.converged:
+            what = 'continuous-time limits' if phase == 'continuous' \
+                else 'limits at the samples'
             return _failure(spec, 'numerical_error',
-                            f'the limits at every {phase[:-1]} still fail '
-                            f'by {out.excess:.2e} of a bound after '
-                            f'{out.rounds} rounds of added points', log,
-                            t_start, dlp)
+                            f'the {what} still fail by {out.excess:.2e} of '
+                            f'a bound after {out.rounds} rounds of added '
+                            'points', log, t_start, dlp)
         notes.append(f'{out.added} {phase} points in {out.rounds} '
                      're-solves')
     note = '; ' + ', '.join(notes) if notes else ''

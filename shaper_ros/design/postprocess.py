@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+import scipy.signal
 
 from .discrete import simulate_samples, zoh
 from .evaluate import evaluate, Evaluation, profile_states
@@ -326,8 +327,11 @@ def _match_exit(disc: Sequence[tuple[np.ndarray, np.ndarray]],
         y_hold[k] = row @ x
         h[k] = row @ v
         v = G @ v
-    idx = np.arange(count)[:, None] - free[None, :]
-    T = np.where(idx >= 0, h[np.clip(idx, 0, None)], 0.0) @ basis
+    # T = (lower-triangular Toeplitz of h on the free intervals) @ basis,
+    # as convolutions: O(terms count log count), never a count^2 matrix
+    placed = np.zeros((count, basis.shape[1]))
+    placed[free] = basis
+    T = scipy.signal.fftconvolve(h[:, None], placed, axes=0)[:count]
     _, s, vt = np.linalg.svd(E)
     rank = int(np.sum(s > 1e-12 * s[0])) if s.size else 0
     Z = vt[rank:].T                                  # null space of E

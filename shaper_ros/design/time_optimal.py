@@ -34,6 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .budget import check_intervals
 from .checks import certify_limits, verify_reach
 from .discrete import sensitivity_system
 from .force_profile import Profile
@@ -99,7 +100,8 @@ class _Reach:
                             f'{out.excess:.2e} of a bound after '
                             f'{out.rounds} rounds of added points')
             note = f' (+{out.added} points, {out.rounds} re-solves)'
-            seconds, iterations = out.lp_seconds, out.iterations
+            seconds += out.lp_seconds
+            iterations += out.iterations
         if sol.basis is not None:
             self.basis = (sol.basis, session.shape) if sol.ok else None
         self.log.append((SearchPoint(grid.intervals, tf, gamma,
@@ -148,11 +150,9 @@ def time_optimal_design(spec: DesignSpec, say: Progress) -> DesignResult:
     log: SolveLog = []
     ts = opts.sample_time
     if ts:
-        # the ladder at free Ts predicts the root; then the search over N
-        tf0 = _FIRST_FACTOR * rigid_body_time(spec)
-        found = _search(spec, sens, max(10, min(EXACT_LEVEL,
-                                                int(tf0 / ts))), log, say,
-                        ladder_only=True)
+        # the ladder at free Ts (up to EXACT_LEVEL intervals) predicts the
+        # root; then the search over N
+        found = _search(spec, sens, EXACT_LEVEL, log, say, ladder_only=True)
         if isinstance(found, DesignResult):
             return _timed(found, t_start)
         found = _search_n(spec, sens, log, found, ts, say)
@@ -253,29 +253,39 @@ def _search_n(spec: DesignSpec, sens, log: SolveLog, found: dict,
     """
     Search over the integer N at the fixed sample time ``ts``.
 
-    Started from the ladder's sample-only root; with continuous limits the
-    force values are K groups for every N tried (K fixed), so the LPs keep
-    their shape and warm-start from each other.
+    Started from the ladder's sample-only root.  Where N is at most
+    EXACT_LEVEL the sample-only N at this Ts is found first (one force
+    value per sample, cheap), and reported; with continuous limits the
+    search then goes on from it.  Above, the force values are K groups for
+    every N tried (K fixed), so the LPs keep their shape and warm-start
+    from each other.
     """
     continuous = spec.design.limits == 'continuous'
-    mode = 'continuous' if continuous else 'samples'
-    say(f'search over N at Ts = {ts:.6g} s ({mode} limits)')
     n0 = max(10, int(math.ceil(found['samples'] / ts - 1e-9)))
-    count = min(n0, EXACT_LEVEL)
-    reach = _Reach(spec, sens, log, PointSet() if continuous else None)
-
-    def gamma(n: int):
-        return reach(Grid(ts, final_steps(n, continuous, count)))
-    lo, hi, failure = integer_bracket(gamma, n0, found['slope'])
-    if failure is not None:
-        return _failed(spec, failure, log, n0)
-    if hi is None or lo is None:
-        return _search_failed(spec, hi and _point(hi, ts), log, n0)
+    modes = ['samples'] if not continuous or n0 <= EXACT_LEVEL else []
+    modes += ['continuous'] if continuous else []
     out = dict(found)
-    out.update(lo=_point(lo, ts), hi=_point(hi, ts),
-               levels=found['levels'] + [hi[0]])
-    if not continuous:
-        out.update(samples=hi[0] * ts, samples_n=hi[0])
+    for mode in modes:
+        say(f'search over N at Ts = {ts:.6g} s ({mode} limits)')
+        lazy = mode == 'continuous'
+        count = min(n0, EXACT_LEVEL)
+        reach = _Reach(spec, sens, log, PointSet() if lazy else None)
+
+        def gamma(n: int, lazy=lazy, count=count, reach=reach):
+            # the spec's budget assumed the rigid-body N: check each N tried
+            check_intervals(spec, n)
+            return reach(Grid(ts, final_steps(n, lazy, count)))
+        lo, hi, failure = integer_bracket(gamma, n0, found['slope'])
+        if failure is not None:
+            return _failed(spec, failure, log, n0)
+        if hi is None or lo is None:
+            return _search_failed(spec, hi and _point(hi, ts), log, n0)
+        out.update(lo=_point(lo, ts), hi=_point(hi, ts),
+                   levels=found['levels'] + [hi[0]])
+        if mode == 'samples':
+            # the continuous limits are stricter: the search starts here
+            out.update(samples=hi[0] * ts, samples_n=hi[0])
+            n0 = hi[0]
     return out
 
 

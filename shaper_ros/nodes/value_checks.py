@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 from ..design import budget
 from ..design.errors import SpecError
+from ..design.options import LIMITS
 from ..design.spec import METHODS, SOLVERS
 from ..design.validators import at_most, integer, label, number
 
@@ -124,6 +125,8 @@ _CHECKS: dict[str, Callable[[str, Any], None]] = {
         element='constraints[{i}].limit'),
     'constraints.objective': _bools,
     'design.method': _choice(METHODS),
+    'design.limits': _choice(LIMITS),
+    'design.sample_time': _seconds_or_unset,
     'design.intervals': _integer(10, 200000),
     'design.final_time': _seconds_or_unset,
     'design.energy_tolerance': _positive,

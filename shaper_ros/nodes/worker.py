@@ -20,7 +20,8 @@ import numpy as np
 
 from .worker_process import DesignWorker, WorkerDied
 from ..design import design_profile, evaluate, Profile, spec_from_dict
-from ..design.errors import SpecError
+from ..design.checks import certify_limits
+from ..design.errors import cut, SpecError
 
 #: Largest profile file served (bytes) and finest sample time (s).
 MAX_PROFILE_BYTES = 64 * 2 ** 20
@@ -97,6 +98,12 @@ def _from_file(spec, path: str, t0: float) -> dict:
         return {'ok': False, 'status': 'bad_profile',
                 'message': f'profile_file {path}: force {peak:g} exceeds '
                            f'input_limit {spec.input_limit:g}'}
+    if spec.design.limits == 'continuous':
+        # the node serves only what it can certify, as for its own designs
+        over = certify_limits(spec, profile)
+        if over:
+            return {'ok': False, 'status': 'bad_profile',
+                    'message': cut(f'profile_file {path}: {over}', 400)}
     ev = evaluate(spec, profile)
     report = {'status': 'optimal', 'method': 'file', 'name': spec.name,
               'message': f'profile loaded from {path}',
