@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .design import evaluate, Profile, spec_from_dict
+from .design.discrete import stamped_response
 from .design.errors import cut
 from .design.spec import plant_from_data
 from .interface import (absolute, decode_json, decode_profile, decode_report,
@@ -64,6 +65,11 @@ class Maneuver:
     predicted : dict
         ``max_output`` and ``residual_energy`` of the design module's
         evaluation of the profile on the simulated plant.
+    delivered : dict
+        The same figures for the forces as recorded, each held from its
+        send stamp (the exact response at the states' stamps): predicted
+        minus delivered is what the delivery cost, delivered minus measured
+        what the simulation and the transport did.
     series : dict
         Time series for plots (``t`` s from start, ``x``, ``v``, ``y``,
         ``energy``, ``force_t``, ``force``).
@@ -78,6 +84,7 @@ class Maneuver:
     measured: dict
     report: dict
     predicted: dict
+    delivered: dict = field(default_factory=dict)
     series: dict = field(default_factory=dict, repr=False)
 
     def summary(self) -> dict:
@@ -85,6 +92,7 @@ class Maneuver:
         return {'maneuver': self.index, 'method': self.method,
                 'plant': self.plant_values, 'final_time': self.final_time,
                 'measured': self.measured, 'predicted': self.predicted,
+                'delivered': self.delivered,
                 'report': {k: self.report.get(k) for k in (
                     'max_output', 'residual_energy', 'final_time',
                     'solve_seconds')}}
@@ -327,7 +335,10 @@ def _maneuver(ev: dict, until_ns: int, pair: tuple, plant_msg: dict | None,
         'stopped': bool(end and end['event'] == 'stop'),
         'max_output': float(np.abs(y[during]).max()) if during.any() else None,
         'residual_energy': float(energy[after][0]) if after.any() else None,
-        'samples': window.stop - window.start}
+        'samples': window.stop - window.start,
+        # the shaper's own account of its ticks (complete event)
+        'delivery': end.get('delivery') if complete and isinstance(
+            end.get('delivery'), dict) else None}
     bound = spec.constraints[0].bound if spec.constraints else float(np.abs(y).max())
     outside = np.nonzero(after & (np.abs(y) > SETTLE_BAND * bound))[0]
     if not after.any():
@@ -352,10 +363,21 @@ def _maneuver(ev: dict, until_ns: int, pair: tuple, plant_msg: dict | None,
     predicted = dict(streams['predictions'][key])
     ft, fv = streams['ft'], streams['fv']
     fwin = slice(*np.searchsorted(ft, [start_ns, until_ns]))
+    # what was sent when it was sent, from rest at the start (as predicted):
+    # the exact response at the same stamps as the measured states
+    stamps = st[window][:cut_at]
+    A, B = plant.state_space()
+    xd = stamped_response(A, B, spec.move.state('start'), start_ns, ft, fv, stamps)
+    yd, dqd, vd = xd @ row, xd[:, :n] - spec.move.end, xd[:, n:]
+    ed = 0.5 * np.einsum('ki,ij,kj->k', vd, M, vd) + \
+        0.5 * np.einsum('ki,ij,kj->k', dqd, K, dqd)
+    delivered = {'max_output': float(np.abs(yd[during]).max()) if during.any() else None,
+                 'residual_energy': float(ed[after][0]) if after.any() else None}
     return Maneuver(
         index=int(ev['maneuver']), method=cut(str(report.get('method')), 40),
         plant_values=values, start_ns=start_ns, final_time=tf,
         measured=measured, report=report, predicted=predicted,
+        delivered=delivered,
         series={'t': t, 'x': x, 'v': v, 'y': y, 'energy': energy,
                 'force_t': (ft[fwin] - start_ns) * 1e-9, 'force': fv[fwin],
                 'bound': bound,
@@ -434,7 +456,8 @@ def analyze(path: str | Path) -> Analysis:
 def table(analysis: Analysis) -> str:
     """Return the predicted-vs-measured table as text."""
     head = (f"{'#':>2} {'method':<12} {'plant':<10} {'tf (s)':>8} "
-            f"{'max out pred':>12} {'measured':>9} {'E pred (J)':>11} "
+            f"{'max out pred':>12} {'delivered':>9} {'measured':>9} "
+            f"{'E pred (J)':>11} "
             f"{'E meas (J)':>11} {'settle (s)':>10}")
     lines = [head]
 
@@ -449,6 +472,7 @@ def table(analysis: Analysis) -> str:
             f'{m.index:2d} {m.method:<12} {values:<10} '
             f'{num(m.measured["final_time"], "8.4f")} '
             f'{num(m.predicted["max_output"], "12.5f")} '
+            f'{num(m.delivered.get("max_output"), "9.5f")} '
             f'{num(m.measured["max_output"], "9.5f")} '
             f'{num(m.predicted["residual_energy"], "11.3e")} '
             f'{num(m.measured["residual_energy"], "11.3e")} '

@@ -16,6 +16,7 @@ rclpy, can use the decoders: these only read ``data``, ``layout.dim``,
 
 from __future__ import annotations
 
+import array
 import importlib
 import json
 import math
@@ -23,7 +24,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .design.evaluate import planned_motion
 from .design.force_profile import Profile
+from .design.spec import spec_from_dict
 
 #: Default node names (``-r __node:=...`` renames them).
 SHAPER = 'shaper'
@@ -36,6 +39,8 @@ DEFLECTION = 'deflection'
 PROFILE = '~/profile'
 DESIGN_REPORT = '~/design_report'
 EVENTS_TOPIC = '~/events'
+STATE = '~/state'
+PLANNED_MOTION = '~/planned_motion'
 PLANT = '~/plant'
 
 # Services (std_srvs/srv/Trigger).
@@ -51,6 +56,9 @@ REPORT_KEYS = ('method', 'status', 'final_time', 'sample_time', 'intervals',
                'max_output', 'residual_energy', 'solve_seconds', 'name')
 #: Key of the whole design report (JSON) in the report message.
 REPORT_JSON = 'report_json'
+#: Keys of the shaper's state message, in order.
+STATE_KEYS = ('state', 'maneuver', 'profile', 'final_time', 'designing',
+              'stamp')
 
 
 def absolute(name: str, node: str = SHAPER) -> str:
@@ -79,7 +87,7 @@ def absolute(name: str, node: str = SHAPER) -> str:
 #: Every topic the nodes publish, under the default node names.
 TOPICS = (absolute(FORCE), absolute(JOINT_STATES), absolute(DEFLECTION),
           absolute(PROFILE), absolute(DESIGN_REPORT), absolute(EVENTS_TOPIC),
-          absolute(PLANT, PLANT_SIMULATOR))
+          absolute(STATE), absolute(PLANT, PLANT_SIMULATOR))
 
 
 def _qos_profiles() -> dict:
@@ -221,3 +229,134 @@ def parse_started(message: str) -> tuple[int, float]:
     """Return (maneuver, final time) of a :func:`started` message."""
     head, tail = message.rsplit(':', 1)
     return int(head.split()[1]), float(tail.split()[0])
+
+
+# ------------------------------------------------- shaper state for late joiners
+
+
+def encode_state(running: bool, maneuver: int, profile: int,
+                 final_time: float | None, designing: bool,
+                 stamp: float) -> Any:
+    """
+    Return the shaper's state message (std_msgs/String, JSON, latched).
+
+    Parameters
+    ----------
+    running : bool
+        Whether a maneuver is running (``state`` ``running``, else
+        ``idle``).
+    maneuver : int
+        Number of the last maneuver started (0: none yet).
+    profile : int
+        Number of the profile in service (0: none yet).
+    final_time : float or None
+        Final time of the profile in service (s); None without one.
+    designing : bool
+        Whether a design (the initial one or a redesign) is running.
+    stamp : float
+        Time of the change (s, the node's clock).
+
+    Returns
+    -------
+    std_msgs.msg.String
+        JSON with the keys :data:`STATE_KEYS`.
+
+    """
+    return encode_json({
+        'state': 'running' if running else 'idle',
+        'maneuver': int(maneuver), 'profile': int(profile),
+        'final_time': None if final_time is None else float(final_time),
+        'designing': bool(designing), 'stamp': float(stamp)})
+
+
+def decode_state(msg: Any) -> dict:
+    """
+    Return the data of a state message.
+
+    Raises
+    ------
+    ValueError
+        If the message lacks a key of :data:`STATE_KEYS` or its ``state``
+        is neither ``idle`` nor ``running``.
+
+    """
+    data = decode_json(msg)
+    missing = [k for k in STATE_KEYS if not isinstance(data, dict)
+               or k not in data]
+    if missing or data['state'] not in ('idle', 'running'):
+        raise ValueError(f'not a shaper state message: {msg.data[:200]!r}')
+    return data
+
+
+# ------------------------------------------------------------ planned motion
+
+
+def encode_planned_motion(times: Any, positions: Any, velocities: Any,
+                          names: Any) -> Any:
+    """
+    Return the planned motion as a trajectory_msgs/JointTrajectory.
+
+    One point per time, positions and velocities of every joint (mass);
+    accelerations and efforts are left empty, and the header stamp is zero
+    (a plan, not a command: ``time_from_start`` counts from ``~/start``).
+
+    Parameters
+    ----------
+    times : array_like, shape (K,)
+        Times from the start of the maneuver (s), >= 0.
+    positions, velocities : array_like, shape (K, n)
+        Of each mass (m, m/s).
+    names : sequence of str, length n
+        Joint names (the simulator's ``joint_states`` names).
+
+    Returns
+    -------
+    trajectory_msgs.msg.JointTrajectory
+
+    """
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    ns = np.round(np.asarray(times, float) * 1e9).astype(np.int64).tolist()
+    pos = np.asarray(positions, float).tolist()
+    vel = np.asarray(velocities, float).tolist()
+    msg = JointTrajectory(joint_names=[str(n) for n in names])
+    # array.array: the message setters take it without checking each value
+    msg.points = [JointTrajectoryPoint(
+        positions=array.array('d', p), velocities=array.array('d', v),
+        time_from_start=Duration(sec=t // 10 ** 9, nanosec=t % 10 ** 9))
+        for t, p, v in zip(ns, pos, vel)]
+    return msg
+
+
+def planned_motion_message(profile: Profile,
+                           spec_data: Mapping[str, Any]) -> Any:
+    """
+    Return the planned motion message of a profile designed for a spec.
+
+    The nominal plant of the spec (plain data, ``spec_from_dict``) at rest
+    at ``move.from``, under ``profile``, at every sample boundary k Ts
+    (:func:`~shaper_ros.design.evaluate.planned_motion`); joints named as
+    the simulator names them (the plant's mass names).
+    """
+    spec = spec_from_dict(spec_data)
+    times, positions, velocities = planned_motion(spec, profile)
+    return encode_planned_motion(times, positions, velocities,
+                                 spec.plant.mass_names)
+
+
+def decode_planned_motion(msg: Any) -> tuple[np.ndarray, np.ndarray,
+                                             np.ndarray, list[str]]:
+    """
+    Return (times, positions, velocities, names) of a planned motion.
+
+    Times in s, shape (K,); positions and velocities shape (K, n).
+    """
+    points = list(msg.points)
+    n = len(msg.joint_names)
+    times = np.array([p.time_from_start.sec + p.time_from_start.nanosec
+                      * 1e-9 for p in points], dtype=float)
+    pos = np.array([list(p.positions) for p in points],
+                   dtype=float).reshape(len(points), n)
+    vel = np.array([list(p.velocities) for p in points],
+                   dtype=float).reshape(len(points), n)
+    return times, pos, vel, list(msg.joint_names)

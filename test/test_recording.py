@@ -51,7 +51,8 @@ from std_srvs.srv import Trigger
 
 RATE = 500.0
 TOPICS = ['/deflection', '/force', '/joint_states', '/plant_simulator/plant',
-          '/shaper/design_report', '/shaper/events', '/shaper/profile']
+          '/shaper/design_report', '/shaper/events', '/shaper/profile',
+          '/shaper/state']
 
 
 def run_maneuver(probe, k: float) -> None:

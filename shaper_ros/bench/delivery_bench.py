@@ -43,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='publish rates of force and states (Hz)')
     p.add_argument('--loads', type=int, nargs='+', default=[0, 1],
                    help='CPU-bound processes beside the pipeline')
+    p.add_argument('--priority', type=int, nargs='+', default=[0],
+                   help="the shaper's stream_priority (0: normal, 1-99: "
+                        'SCHED_FIFO); each one is a run')
     p.add_argument('--settle', type=float, default=1.0,
                    help='seconds recorded after each maneuver')
     p.add_argument('--out', default='',
@@ -58,13 +61,14 @@ def _burners(count: int) -> list[subprocess.Popen]:
 
 
 def run_case(rate: float, load: int, out: Path, settle: float,
-             say) -> list[dict]:
+             say, priority: int = 0) -> list[dict]:
     """Fly the demo's maneuvers once; return a row per maneuver."""
     from ..analysis import analyze
     from ..cli.demo import run_pipeline
     burners = _burners(load)
     try:
-        bag = run_pipeline(out, rate, settle, say)
+        bag = run_pipeline(out, rate, settle, say,
+                           ('-p', f'stream_priority:={priority}'))
     finally:
         for proc in burners:
             proc.kill()
@@ -75,10 +79,16 @@ def run_case(rate: float, load: int, out: Path, settle: float,
         e, e_pred = (m.measured['residual_energy'],
                      m.predicted['residual_energy'])
         rows.append({
-            'rate': rate, 'load': load, 'maneuver': m.index,
+            'rate': rate, 'load': load, 'priority': priority,
+            'maneuver': m.index,
             'method': m.method, 'plant': m.plant_values,
             'peak': peak, 'peak_predicted': peak_pred,
             'peak_error': peak / peak_pred - 1.0,
+            'peak_delivered': m.delivered.get('max_output'),
+            'late_ms_p99': (m.measured.get('delivery') or {}).get(
+                'late_ms_p99'),
+            'late_ms_max': (m.measured.get('delivery') or {}).get(
+                'late_ms_max'),
             'sqrt_energy': math.sqrt(max(e, 0.0)),
             'sqrt_energy_predicted': math.sqrt(max(e_pred, 0.0)),
             'sqrt_energy_error': math.sqrt(max(e, 0.0))
@@ -87,21 +97,27 @@ def run_case(rate: float, load: int, out: Path, settle: float,
     return rows
 
 
+def _ms(value) -> str:
+    return '-' if value is None else f'{value:.2f}'
+
+
 def _format(rows: list[dict]) -> str:
-    lines = [f"{'rate':>6} {'load':>4} {'#':>2} {'method':<12} "
+    lines = [f"{'rate':>6} {'load':>4} {'prio':>4} {'#':>2} {'method':<12} "
              f"{'plant':<9} {'peak pred':>10} {'measured':>10} "
              f"{'rel err':>9} {'sqrtE pred':>10} {'measured':>10} "
-             f"{'diff':>9}  ok"]
+             f"{'diff':>9} {'late p99':>8} {'max':>6}  ok"]
     for r in rows:
         plant = ','.join(f'{k}={v:g}' for k, v in r['plant'].items())
         ok = (abs(r['peak_error']) <= PEAK_TARGET
               and abs(r['sqrt_energy_error']) <= ENERGY_TARGET)
         lines.append(
-            f"{r['rate']:6.0f} {r['load']:4d} {r['maneuver']:2d} "
+            f"{r['rate']:6.0f} {r['load']:4d} {r['priority']:4d} "
+            f"{r['maneuver']:2d} "
             f"{r['method']:<12} {plant:<9} {r['peak_predicted']:10.5f} "
             f"{r['peak']:10.5f} {r['peak_error']:+9.2%} "
             f"{r['sqrt_energy_predicted']:10.2e} {r['sqrt_energy']:10.2e} "
-            f"{r['sqrt_energy_error']:+9.1e}  {'yes' if ok else 'NO'}")
+            f"{r['sqrt_energy_error']:+9.1e} {_ms(r['late_ms_p99']):>8} "
+            f"{_ms(r['late_ms_max']):>6}  {'yes' if ok else 'NO'}")
     worst_peak = max((abs(r['peak_error']) for r in rows), default=0.0)
     worst_e = max((abs(r['sqrt_energy_error']) for r in rows), default=0.0)
     lines.append(f'worst peak error {worst_peak:.3%} (target '
@@ -121,11 +137,14 @@ def main(argv=None) -> int:
         root = Path(args.out or tmp)
         rows: list[dict] = []
         t0 = time.monotonic()
-        for load in args.loads:
-            for rate in args.rates:
-                say(f'{rate:g} Hz with {load} CPU-bound process(es) beside')
-                rows += run_case(rate, load, root / f'r{rate:g}_l{load}',
-                                 args.settle, say)
+        for prio in args.priority:
+            for load in args.loads:
+                for rate in args.rates:
+                    say(f'{rate:g} Hz with {load} CPU-bound process(es) '
+                        f'beside, stream priority {prio}')
+                    rows += run_case(
+                        rate, load, root / f'r{rate:g}_l{load}_p{prio}',
+                        args.settle, say, prio)
         if args.json:
             dump_json({'rows': rows, 'peak_target': PEAK_TARGET,
                        'energy_target': ENERGY_TARGET,

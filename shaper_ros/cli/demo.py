@@ -17,6 +17,7 @@ import random
 import sys
 import threading
 import time
+from typing import Sequence
 
 from .output import (dump_json, fail, guarded, number_in, output_directory,
                      Progress)
@@ -132,8 +133,13 @@ def _fly(node, watch: _Watch, settle: float, say) -> None:
             time.sleep(settle)
 
 
-def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
-    """Run the maneuvers with recording; return the bag directory."""
+def run_pipeline(out: Path, rate: float, settle: float, say,
+                 shaper_args: Sequence[str] = ()) -> Path:
+    """
+    Run the maneuvers with recording; return the bag directory.
+
+    ``shaper_args`` are more ``--ros-args`` of the shaper (``-p name:=v``).
+    """
     import rclpy
     logs = out / 'logs'
     logs.mkdir(parents=True, exist_ok=True)
@@ -152,7 +158,7 @@ def run_pipeline(out: Path, rate: float, settle: float, say) -> Path:
             '-p', f'publish_rate:={rate}', '-p', 'command_timeout:=5.0')
         procs['shaper'] = start_node(
             'shaper_ros.nodes.shaper_node', logs / 'shaper.log',
-            '-p', f'publish_rate:={rate}')
+            '-p', f'publish_rate:={rate}', *shaper_args)
         procs['recorder'] = start_node(
             'shaper_ros.nodes.recorder', logs / 'recorder.log',
             '-p', f'output:={bag}', '-p', 'max_chunk_seconds:=0.5')

@@ -258,3 +258,57 @@ class Propagator:
             E = self._eye + (X @ E) / k
         r = self._r
         return E[:r, :r], E[:r, r]
+
+
+def stamped_response(A: np.ndarray, B: np.ndarray, x0: np.ndarray,
+                     t0: int, force_t: np.ndarray, force_v: np.ndarray,
+                     t_eval: np.ndarray) -> np.ndarray:
+    """
+    States under forces held from their time stamps, exactly.
+
+    The force ``force_v[i]`` acts from ``force_t[i]`` until the next stamp
+    (a force stream as the simulator applies it, at its send stamps);
+    before the first stamp after ``t0``, the last force stamped at or
+    before ``t0`` (zero if none).
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+        System matrix.
+    B : ndarray, shape (r,)
+        Input vector (per N).
+    x0 : ndarray, shape (r,)
+        State at ``t0``.
+    t0 : int
+        Time of ``x0`` (ns).
+    force_t : ndarray of int, shape (m,)
+        Force stamps (ns), nondecreasing.
+    force_v : ndarray, shape (m,)
+        Forces (N).
+    t_eval : ndarray of int, shape (k,)
+        Times of the states wanted (ns), nondecreasing, at or after ``t0``.
+
+    Returns
+    -------
+    ndarray, shape (k, r)
+        The states at ``t_eval``.
+
+    """
+    prop = Propagator(A, B)
+    force_t = np.asarray(force_t, dtype=np.int64)
+    force_v = np.asarray(force_v, dtype=float)
+    i = int(np.searchsorted(force_t, t0, side='right'))
+    u = float(force_v[i - 1]) if i > 0 else 0.0
+    x, t = np.array(x0, float), int(t0)
+    out = np.empty((len(t_eval), x.size))
+    for j, te in enumerate(np.asarray(t_eval, dtype=np.int64)):
+        while i < force_t.size and force_t[i] <= te:
+            G, H = prop.step((int(force_t[i]) - t) * 1e-9)
+            x = G @ x + H * u
+            t, u = int(force_t[i]), float(force_v[i])
+            i += 1
+        G, H = prop.step((int(te) - t) * 1e-9)
+        x = G @ x + H * u
+        t = int(te)
+        out[j] = x
+    return out

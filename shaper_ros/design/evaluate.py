@@ -130,6 +130,30 @@ def profile_states(plant: Plant, profile: Profile,
     return _states(plant, profile, vals, x0)
 
 
+def planned_motion(spec: DesignSpec, profile: Profile
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the motion of every mass at the profile's sample boundaries.
+
+    The nominal plant of ``spec``, at rest at ``move.from``, under
+    ``profile`` (exact ZOH, :func:`profile_states`).
+
+    Returns
+    -------
+    times : ndarray, shape (N + 1,)
+        ``k Ts`` (s).
+    positions : ndarray, shape (N + 1, n)
+        Positions of the masses (m).
+    velocities : ndarray, shape (N + 1, n)
+        Their velocities (m/s).
+
+    """
+    X = profile_states(spec.plant, profile, None, spec.move.state('start'))
+    n = spec.plant.n
+    times = np.arange(profile.intervals + 1) * profile.sample_time
+    return times, X[:, :n].copy(), X[:, n:].copy()
+
+
 @functools.lru_cache(maxsize=32)
 def _states(plant: Plant, profile: Profile, vals: tuple, x0) -> np.ndarray:
     A, B = plant.state_space(dict(vals))

@@ -69,6 +69,8 @@ class ParamInfo:
         Text of the parameter descriptor, with units.
     low, high : float or None
         Range enforced by the descriptor (scalars).
+    read_only : bool
+        Set at start-up only (the descriptor's ``read_only``).
 
     """
 
@@ -78,6 +80,7 @@ class ParamInfo:
     description: str
     low: float | None = None
     high: float | None = None
+    read_only: bool = False
 
 
 def _p(name, default, kind, description, low=None, high=None) -> ParamInfo:
@@ -369,7 +372,8 @@ def declare(node: Node, infos: Iterable[ParamInfo]) -> None:
     """
     for info in infos:
         _coerce_override(node, info)
-        desc = ParameterDescriptor(description=info.description)
+        desc = ParameterDescriptor(description=info.description,
+                                   read_only=info.read_only)
         if info.kind == 'double' and info.low is not None:
             desc.floating_point_range = [FloatingPointRange(
                 from_value=float(info.low), to_value=float(info.high),

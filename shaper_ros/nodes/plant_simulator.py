@@ -68,7 +68,7 @@ SIM_PARAMETERS = (
 )
 PLANT_NAMES = tuple(p.name for p in PLANT_PARAMETERS)
 MODEL_NAMES = PLANT_NAMES + ('output', 'initial_position')
-CHECKED_NAMES = MODEL_NAMES + ('max_force',)
+CHECKED_NAMES = MODEL_NAMES + ('max_force', 'use_sim_time')
 
 
 def finite(values: Sequence[float]) -> bool:

@@ -3,9 +3,13 @@ The shaper node: publishes a designed force profile, redesigns on request.
 
 Topics (node name ``shaper`` by default):
 
-- ``force`` (std_msgs/Float64) at ``publish_rate``: the profile's force at
-  the time elapsed since ``~/start`` (a late tick reads the profile at the
-  true elapsed time, so it never stretches it); zero when idle.
+- ``force`` (std_msgs/Float64): the profile's force, sent on the
+  profile's own clock: at every sample boundary (where the force changes)
+  and on the ``publish_rate`` grid from ``~/start``, absolute deadlines
+  (see :mod:`.force_stream`); zero at ``publish_rate`` when idle.  With
+  ``command_topic`` set, the same force also goes there at the same
+  ticks as std_msgs/Float64MultiArray (one element: what ros2_control's
+  forward command and effort controllers take).
 - ``~/profile`` (std_msgs/Float64MultiArray, latched): the profile in
   service, a 2 x (N + 1) array, row ``time`` (s) then row ``force`` (N),
   the force held from each time to the next (last force 0 at N Ts).
@@ -14,6 +18,10 @@ Topics (node name ``shaper`` by default):
   time, and the whole report as JSON (key ``report_json``).
 - ``~/events`` (std_msgs/String, JSON): ``start``, ``complete``, ``stop``
   and ``profile`` events with the maneuver and profile numbers.
+- ``~/state`` (std_msgs/String, JSON, latched, at every change): idle or
+  running, maneuver and profile numbers, final time, designing, stamp.
+- ``~/planned_motion`` (trajectory_msgs/JointTrajectory, latched): the
+  nominal plant's exact motion under the profile in service at each k Ts.
 
 Services (std_srvs/Trigger): ``~/redesign`` designs from the current
 parameters in a worker process (the old profile stays in service if that
@@ -39,13 +47,14 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from . import parameters
+from .force_stream import DeliveryStats, ForceStream
 from .parameters import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
-from .periodic import run_at
 from .runtime import spin
 from .value_checks import check_value
-from .worker import check_profile_file, make_pool, run_design
+from .worker import check_profile, end_pool, make_pool, run_design, summary
 from .. import interface
 from ..design.errors import cut, SpecError
 from ..design.force_profile import Profile
@@ -58,6 +67,14 @@ NODE_PARAMETERS = (
               1.0, 10000.0),
     ParamInfo('autostart', False, 'bool',
               'start a maneuver as soon as the first profile is ready'),
+    ParamInfo('command_topic', '', 'string',
+              'also publish the force there as Float64MultiArray [force] '
+              '(e.g. /effort_controller/commands); empty: off',
+              read_only=True),
+    ParamInfo('stream_priority', 0, 'integer',
+              'SCHED_FIFO priority of the force stream thread (1-99, where '
+              'the system permits it); 0: normal scheduling', 0, 99,
+              read_only=True),
 )
 SPEC_NAMES = tuple(p.name for p in SPEC_PARAMETERS)
 
@@ -90,6 +107,10 @@ class ShaperNode(Node):
             DiagnosticStatus, interface.DESIGN_REPORT, interface.LATCHED)
         self._event_pub = self.create_publisher(
             String, interface.EVENTS_TOPIC, interface.EVENTS)
+        self._state_pub = self.create_publisher(
+            String, interface.STATE, interface.LATCHED)
+        self._planned_pub = self.create_publisher(
+            JointTrajectory, interface.PLANNED_MOTION, interface.LATCHED)
 
         # profile in service, profile waiting for the next start
         self._profile: Profile | None = None
@@ -98,13 +119,25 @@ class ShaperNode(Node):
         self._profile_id = 0
         self._maneuver = 0
         self._running = False
-        self._t_start = 0.0
         self._designing = False
 
         self._own_pool = pool is None
         self._pool = pool or make_pool()
-        self._timer = None
-        self._make_timer()
+        self._command_pub = None
+        command_topic = str(self.get_parameter('command_topic').value)
+        if command_topic:
+            self._command_pub = self.create_publisher(
+                Float64MultiArray, command_topic, interface.STREAM)
+        self._stream = ForceStream(
+            float(self.get_parameter('publish_rate').value),
+            self._send_force, self._completed, alive=self.context.ok,
+            on_error=lambda exc: self.get_logger().error(cut(
+                f'force tick failed: {type(exc).__name__}: {exc}', 300)),
+            priority=int(self.get_parameter('stream_priority').value))
+        self._stream.start()
+        if self._stream.priority_note:
+            self.get_logger().info(
+                f'force stream: {self._stream.priority_note}')
         # The force stream has a thread of its own (see rclpy_compat).  The
         # redesign is a coroutine that waits for the worker process, in a
         # callback group of its own (a pending coroutine holds its group),
@@ -115,6 +148,7 @@ class ShaperNode(Node):
         self.create_service(Trigger, interface.START, self._on_start)
         self.create_service(Trigger, interface.STOP, self._on_stop)
         self._designing = True          # the initial design
+        self._publish_state()
         self._initial = threading.Thread(target=self._run_initial,
                                          name='initial-design', daemon=True)
         self._initial.start()
@@ -129,9 +163,10 @@ class ShaperNode(Node):
         values = self.spec_parameters()
         for name, value in values.items():
             check_value(name, value)
+        check_value('use_sim_time', self.get_parameter('use_sim_time').value)
         profile_file = str(self.get_parameter('profile_file').value)
         if profile_file:
-            _check_profile(profile_file)
+            check_profile(profile_file)
         spec_from_dict(spec_data(values, self.get_name()))
 
     def _validate(self, params: list) -> object:
@@ -150,7 +185,7 @@ class ShaperNode(Node):
         for name, value in changed.items():
             check_value(name, value)
             if name == 'profile_file' and value:
-                _check_profile(value)
+                check_profile(value)
         candidate = self.spec_parameters()
         candidate.update({k: v for k, v in changed.items()
                           if k in SPEC_NAMES})
@@ -170,53 +205,53 @@ class ShaperNode(Node):
         return parameters.accept()
 
     def _applied(self, params: list) -> None:
-        if any(p.name == 'publish_rate' for p in params):
-            try:
-                self._make_timer()
-            except Exception as exc:  # noqa: B902 - never crash a set
-                self.get_logger().error(cut(f'publish_rate: {exc}', 300))
-
-    def _make_timer(self) -> None:
-        self._timer = run_at(
-            self._timer, float(self.get_parameter('publish_rate').value),
-            self._tick, 'force', alive=self.context.ok,
-            on_error=lambda exc: self.get_logger().error(cut(
-                f'force tick failed: {type(exc).__name__}: {exc}', 300)))
+        for p in params:
+            if p.name == 'publish_rate':
+                self._stream.set_rate(float(p.value))
 
     # -- publishing -------------------------------------------------------
-    def _force_now(self, now: float) -> float:
-        """Return the force at monotonic time ``now`` (lock held)."""
-        if not self._running:
-            return 0.0
-        elapsed = now - self._t_start
-        if elapsed >= self._profile.final_time:
-            k = len(self._values)
-        else:
-            k = int(elapsed / self._profile.sample_time)
-        if k >= len(self._values):
-            self._running = False
-            self._event('complete')
-            self._install_pending()
-            return 0.0
-        return self._values[max(k, 0)]
-
-    def _tick(self) -> None:
-        with self._lock:
-            value = self._force_now(time.monotonic())
+    def _send_force(self, value: float) -> None:
+        """Publish one force (from the stream, under its lock)."""
         self._force_pub.publish(Float64(data=value))
+        if self._command_pub is not None:
+            self._command_pub.publish(Float64MultiArray(data=[value]))
+
+    def _completed(self, maneuver: int, stats: DeliveryStats) -> None:
+        """Take the end of a maneuver's profile (from the stream)."""
+        with self._lock:
+            if maneuver != self._maneuver or not self._running:
+                return                  # stopped meanwhile
+            self._running = False
+            self._event('complete', delivery=stats.to_dict())
+            self._install_pending()
+        self.get_logger().info(
+            f'maneuver {maneuver} complete: {stats.ticks} ticks, sent '
+            f'{stats.median_ms:.3f} ms after their deadline (median), '
+            f'{stats.p99_ms:.3f} ms (p99), {stats.max_ms:.3f} ms (max); '
+            f'{stats.dropped} dropped')
 
     def _event(self, kind: str, **extra) -> None:
         data = {'event': kind, 'maneuver': self._maneuver,
                 'profile': self._profile_id,
                 'stamp': self.get_clock().now().nanoseconds * 1e-9, **extra}
         self._event_pub.publish(interface.encode_json(data))
+        self._publish_state()
 
-    def _install(self, profile: Profile, report: dict) -> None:
+    def _publish_state(self) -> None:
+        """Publish the latched ``~/state`` (at every change of it)."""
+        with self._lock:
+            tf = None if self._profile is None else self._profile.final_time
+            self._state_pub.publish(interface.encode_state(
+                self._running, self._maneuver, self._profile_id, tf,
+                self._designing, self.get_clock().now().nanoseconds * 1e-9))
+
+    def _install(self, profile: Profile, report: dict, planned) -> None:
         """Put a profile in service and publish it (lock held)."""
         self._profile = profile
         self._values = [float(v) for v in profile.values]
         self._profile_id += 1
         self._profile_pub.publish(interface.encode_profile(profile))
+        self._planned_pub.publish(planned)
         self._report_pub.publish(interface.encode_report(
             report, self.get_name(), self._profile_id))
         self._event('profile', final_time=profile.final_time,
@@ -257,7 +292,7 @@ class ShaperNode(Node):
     def _replace_pool(self) -> None:
         old, self._pool = self._pool, make_pool()
         if self._own_pool:
-            _end_pool(old)
+            end_pool(old)
         self._own_pool = True
 
     @staticmethod
@@ -285,15 +320,17 @@ class ShaperNode(Node):
         p = out['profile']
         profile = Profile(p['sample_time'], p['values'])
         report = out['report']
+        # built here, not under the lock: the force stream may wait for it
+        planned = interface.planned_motion_message(profile, report['spec'])
         with self._lock:
             if self._destroyed:
                 return 'designed; the node is shutting down'
             if self._running:
-                self._pending = (profile, report)
+                self._pending = (profile, report, planned)
                 return ('designed; takes effect at the next ~/start (a '
                         'maneuver is running)')
             self._pending = None
-            self._install(profile, report)
+            self._install(profile, report, planned)
         return 'designed; in service'
 
     def _finish(self, out: dict) -> tuple[bool, str]:
@@ -301,7 +338,7 @@ class ShaperNode(Node):
         if out.get('ok'):
             try:
                 news = self._accept_result(out)
-                return True, f'{_summary(out["report"])}: {news}'
+                return True, f'{summary(out["report"])}: {news}'
             except (SpecError, KeyError, TypeError, ValueError) as exc:
                 out = {'status': 'error',
                        'message': f'bad design result: {exc}'}
@@ -320,6 +357,7 @@ class ShaperNode(Node):
         finally:
             with self._lock:
                 self._designing = False
+                self._publish_state()
         if not ok:
             self.get_logger().error(cut(
                 f'initial design failed: {message}; no profile in service '
@@ -350,6 +388,7 @@ class ShaperNode(Node):
                                     else 'shutting down')
                 return response
             self._designing = True
+            self._publish_state()
         t0 = time.perf_counter()
         try:
             pending = self._submit()
@@ -372,6 +411,7 @@ class ShaperNode(Node):
         finally:
             with self._lock:
                 self._designing = False
+                self._publish_state()
         if response.success:
             response.message += f' ({time.perf_counter() - t0:.2f} s)'
             self.get_logger().info(f'redesign: {response.message}')
@@ -392,12 +432,15 @@ class ShaperNode(Node):
                                'is still running)')
             self._maneuver += 1
             self._running = True
-            self._t_start = time.monotonic()
-            self._event('start', final_time=self._profile.final_time)
-            value = self._force_now(self._t_start)
             tf = self._profile.final_time
-        # the first force goes out now, not at the next tick
-        self._force_pub.publish(Float64(data=value))
+            start = self._stream.begin(self._values,
+                                       self._profile.sample_time,
+                                       self._maneuver)
+            # stamped with the maneuver's start (its first force's
+            # deadline, a moment ahead), on the node's clock
+            ahead = start - time.monotonic()
+            self._event('start', final_time=tf, stamp=(
+                self.get_clock().now().nanoseconds * 1e-9 + ahead))
         return True, interface.started(self._maneuver, tf)
 
     def stop(self) -> tuple[bool, str]:
@@ -405,10 +448,9 @@ class ShaperNode(Node):
         with self._lock:
             was = self._running
             self._running = False
+            elapsed = self._stream.abort()      # zero, sent now
             if was:
-                elapsed = time.monotonic() - self._t_start
-                self._event('stop', elapsed=elapsed)
-        self._force_pub.publish(Float64(data=0.0))
+                self._event('stop', elapsed=elapsed or 0.0)
         return True, (f'maneuver {self._maneuver} stopped' if was
                       else 'idle; force is zero')
 
@@ -443,37 +485,10 @@ class ShaperNode(Node):
             if self._destroyed:
                 return
             self._destroyed = True
-        if self._timer is not None:
-            self._timer.stop()
+        self._stream.stop()
         if self._own_pool:
-            _end_pool(self._pool)
+            end_pool(self._pool)
         super().destroy_node()
-
-
-def _end_pool(pool) -> None:
-    """End a worker now, without waiting for a running design."""
-    terminate = getattr(pool, 'terminate', None)
-    if terminate is not None:
-        terminate()
-    else:
-        pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _check_profile(path: str) -> None:
-    """Raise SpecError unless ``path`` is a profile CSV we can serve."""
-    check_profile_file(path)
-    Profile.from_csv(path)
-
-
-def _summary(report: dict) -> str:
-    """Return the one-line figures of a design report."""
-    def figure(key: str, spec: str) -> str:
-        value = report.get(key)
-        return format(value, spec) if isinstance(value, (int, float)) \
-            else '?'
-    return (f'{report.get("method")}: tf = {figure("final_time", ".6g")} s, '
-            f'max output {figure("max_output", ".5g")}, residual energy '
-            f'{figure("residual_energy", ".3g")} J')
 
 
 def main(args=None) -> int:

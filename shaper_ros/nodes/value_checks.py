@@ -23,6 +23,20 @@ from ..design.validators import at_most, integer, label, number
 
 _N = budget.MAX_MASSES
 
+#: Why both nodes refuse ``use_sim_time: true`` (at start-up and on set).
+SIM_TIME_REFUSED = (
+    'use_sim_time is not supported: the force stream runs on the system '
+    'clock and the simulator applies each force at its send stamp; run '
+    'without /clock')
+
+
+class Unsupported(SpecError):
+    """A parameter value the nodes refuse, with the reason as its text."""
+
+    def __init__(self, key: str, reason: str, got: Any) -> None:
+        super().__init__(key, 'a supported value', got)
+        self.args = (reason,)
+
 
 def _numbers(key: str, values: Any, maximum: int, *,
              minimum: float | None = None, positive: bool = False,
@@ -74,6 +88,11 @@ def _seconds_or_unset(key: str, value: Any) -> None:
 def _tolerance(key: str, value: Any) -> None:
     if number(key, value, positive=True) > 0.01:
         raise SpecError(key, 'a relative tolerance <= 0.01', value)
+
+
+def _system_clock(key: str, value: Any) -> None:
+    if value:
+        raise Unsupported(key, SIM_TIME_REFUSED, value)
 
 
 def _positive(key: str, value: Any) -> None:
@@ -144,6 +163,8 @@ _CHECKS: dict[str, Callable[[str, Any], None]] = {
     'output': lambda k, v: _numbers(k, v, 2 * _N),
     'initial_position': lambda k, v: _numbers(k, v, _N),
     'max_force': _positive,
+    # both nodes: rclpy's own parameter, refused when true
+    'use_sim_time': _system_clock,
 }
 
 
@@ -170,4 +191,4 @@ def check_value(name: str, value: Any) -> None:
         check(name, value)
 
 
-__all__ = ['check_value']
+__all__ = ['check_value', 'SIM_TIME_REFUSED', 'Unsupported']

@@ -128,5 +128,31 @@ def make_pool() -> DesignWorker:
     return DesignWorker()
 
 
-__all__ = ['check_profile_file', 'DesignWorker', 'make_pool', 'run_design',
-           'WorkerDied']
+def end_pool(pool) -> None:
+    """End a worker now, without waiting for a running design."""
+    terminate = getattr(pool, 'terminate', None)
+    if terminate is not None:
+        terminate()
+    else:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def check_profile(path: str) -> None:
+    """Raise SpecError unless ``path`` is a profile CSV we can serve."""
+    check_profile_file(path)
+    Profile.from_csv(path)
+
+
+def summary(report: dict) -> str:
+    """Return the one-line figures of a design report."""
+    def figure(key: str, spec: str) -> str:
+        value = report.get(key)
+        return format(value, spec) if isinstance(value, (int, float)) \
+            else '?'
+    return (f'{report.get("method")}: tf = {figure("final_time", ".6g")} s, '
+            f'max output {figure("max_output", ".5g")}, residual energy '
+            f'{figure("residual_energy", ".3g")} J')
+
+
+__all__ = ['check_profile', 'check_profile_file', 'DesignWorker', 'end_pool',
+           'make_pool', 'run_design', 'summary', 'WorkerDied']
