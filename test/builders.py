@@ -105,6 +105,33 @@ def zoh(A, B, dt):
     return E[:r, :r], E[:r, r]
 
 
+def stamped_states(A, B, x0, t0_ns, force_ns, force_values, eval_ns):
+    """
+    States at ``eval_ns`` under forces held from their stamps (ns), exactly.
+
+    From ``x0`` at rest time ``t0_ns`` with zero force until the first stamp
+    after it; each force acts from its stamp to the next (the send stamps a
+    simulator applies them at).  One expm per interval: slow, obvious.
+    """
+    order = np.argsort(force_ns, kind='stable')
+    force_ns = np.asarray(force_ns, dtype=np.int64)[order]
+    force_values = np.asarray(force_values, float)[order]
+    keep = force_ns > t0_ns
+    events = list(zip(force_ns[keep], force_values[keep]))
+    x, t, u, i = np.array(x0, float), int(t0_ns), 0.0, 0
+    out = []
+    for te in np.asarray(eval_ns, dtype=np.int64):
+        while i < len(events) and events[i][0] <= te:
+            G, H = zoh(A, B, (int(events[i][0]) - t) * 1e-9)
+            x = G @ x + H * u
+            t, u = int(events[i][0]), float(events[i][1])
+            i += 1
+        G, H = zoh(A, B, (int(te) - t) * 1e-9)
+        x, t = G @ x + H * u, int(te)
+        out.append(x)
+    return np.array(out)
+
+
 def sample_states(A, B, u, dt, x0):
     """
     States x_0 .. x_N at the samples of the ZOH input u, shape (N+1, r).

@@ -16,7 +16,6 @@ import time
 import numpy as np
 from rclpy.node import Node
 from shaper_ros import client
-from shaper_ros.design import evaluate, Profile
 
 
 def wait_for(predicate, timeout: float = 30.0, period: float = 0.02,
@@ -92,31 +91,45 @@ class Probe(Node):
                                      wait=30.0)
 
 
-def emulated_bounds(spec, profile, values, periods, realizations=12):
+def in_flight_bounds(forces, eval_ns, mass=1.0):
     """
-    Largest peak / energy deviation of tick-sampled forces (offline).
+    How far each published state may be from the exact response, from stamps.
 
-    The shaper publishes the profile's sample at each tick; the ticks come
-    at the publishing periods measured in this run (``periods``, s).  Each
-    realization shuffles those periods (same jitter, other timing) and
-    simulates the force held from tick to tick exactly.
+    A state the simulator publishes while a force change is still in
+    flight (sent, not yet received) lacks it until the next state (the
+    simulator then applies it at its send stamp, by superposition).  A
+    change du sent tau before the state moves a velocity by du tau / m and
+    a position by du tau^2 / (2 m) at most.  In flight means sent less than
+    three times the largest delay the probe saw on the topic, plus 1 ms,
+    before the state (the simulator's own reception is not recorded).
+
+    Parameters
+    ----------
+    forces : list of (t, msg, info)
+        The probe's force messages (``source_timestamp`` and
+        ``received_timestamp`` in ns).
+    eval_ns : ndarray of int
+        Stamps of the states (ns).
+    mass : float
+        Smallest mass (kg).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Per state: position (m) and velocity (m/s) bounds.
+
     """
-    ideal = evaluate(spec, profile, values)
-    rng = np.random.default_rng(7)
-    worst_peak, worst_energy = 0.0, 0.0
-    for _ in range(realizations):
-        gaps = rng.permutation(periods)
-        ticks = np.r_[0.0, np.cumsum(gaps)]
-        while ticks[-1] < profile.final_time + 0.01:
-            ticks = np.r_[ticks, ticks[-1] + np.cumsum(rng.permutation(
-                periods))]
-        held = profile.at(ticks)
-        dt = np.median(periods) / 8
-        grid = np.arange(0.0, ticks[-1], dt)
-        u = held[np.searchsorted(ticks, grid, side='right') - 1]
-        ev = evaluate(spec, Profile(dt, u), values, substeps=2)
-        worst_peak = max(worst_peak, abs(ev.peaks['deflection'] -
-                                         ideal.peaks['deflection']))
-        worst_energy = max(worst_energy, abs(ev.residual_energy -
-                                             ideal.residual_energy))
-    return ideal, worst_peak, worst_energy
+    src = np.array([i['source_timestamp'] for _, _, i in forces], np.int64)
+    rcv = np.array([i['received_timestamp'] for _, _, i in forces], np.int64)
+    val = np.array([m.data for _, m, _ in forces], float)
+    order = np.argsort(src, kind='stable')
+    src, val = src[order], val[order]
+    window = 3 * int((rcv - src).max()) + 10 ** 6
+    du = np.abs(np.diff(np.r_[0.0, val]))
+    pos, vel = [], []
+    for te in np.asarray(eval_ns, np.int64):
+        lo, hi = np.searchsorted(src, [te - window, te], side='right')
+        tau = (te - src[lo:hi]) * 1e-9
+        vel.append(float((du[lo:hi] * tau).sum()) / mass)
+        pos.append(float((du[lo:hi] * tau ** 2).sum()) / (2 * mass))
+    return np.array(pos) + 1e-9, np.array(vel) + 1e-9

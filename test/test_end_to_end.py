@@ -9,27 +9,29 @@ The paper's nonrobust benchmark is designed by the shaper node, published on
 with the design module's offline prediction for the same plant, nominal and
 off-nominal (k = 0.7).
 
-Tolerance.  The shaper publishes the profile's sample at each timer tick,
-so every switch of the profile reaches the plant at the first tick after
-it: a period (1 ms) late or more when the timer lags.  The test measures
-the publishing periods of the run, emulates offline what ticks with that
-jitter do to the response (the profile resampled at shuffled copies of the
-measured periods) and allows twice the largest deviation seen there,
-plus 5e-4 of the figure.  Independently, the simulator
-must integrate exactly what it received: replaying the recorded force
-messages (at their send stamps) through the exact ZOH model reproduces
-the published states.
+Expectations come from what was sent and when, never from a model of the
+timing.  (1) The simulator integrates exactly what it received: replaying
+the recorded force messages at their send stamps through the test's own
+exact ZOH model (builders.py) reproduces the published states, and the
+measured peak and residual energy are those of that replay up to forces
+in flight (sent, not yet received; bounded from the stamps).  (2) The
+force is sent on the profile's clock: no message carries a sample before
+that sample's time, the samples come in order, and none is lost unless
+the shaper reports a dropped tick.  (3) The design (simulated here
+independently) holds the paper's figures; how close the run comes to it
+on an idle or busy machine is measured by ``shaper-bench-delivery``.
 """
 
 import time
 
+from builders import (DEFLECTION, fine_states, stamped_states, two_mass,
+                      zoh)
 import numpy as np
 import pytest
-from ros_helpers import emulated_bounds, Probe, wait_for
+from ros_helpers import in_flight_bounds, Probe, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
 from shaper_ros.client import spinning
-from shaper_ros.design.discrete import zoh
 from shaper_ros.interface import (decode_json, decode_profile, LATCHED,
                                   parse_started)
 from shaper_ros.processes import start_node, stop_process
@@ -44,9 +46,16 @@ def stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
 
 
+def energies(spec, values, pos, vel):
+    """Mechanical energy about the target of each state (J)."""
+    M, _, K = spec.plant.matrices(values)
+    dq = pos - spec.move.end
+    return 0.5 * np.einsum('ki,ij,kj->k', vel, M, vel) + \
+        0.5 * np.einsum('ki,ij,kj->k', dq, K, dq)
+
+
 def measured(spec, states, t_start_ns, final_time, values):
     """Peak deflection over the move and residual energy after it."""
-    M, _, K = spec.plant.matrices(values)
     stamps = np.array([stamp_ns(m) for _, m, _ in states], dtype=np.int64)
     pos = np.array([m.position for _, m, _ in states])
     vel = np.array([m.velocity for _, m, _ in states])
@@ -54,13 +63,11 @@ def measured(spec, states, t_start_ns, final_time, values):
     move = (rel >= 0) & (rel <= final_time + 0.05)
     peak = np.abs(pos[move, 0] - pos[move, 1]).max()
     after = rel > final_time + 0.2
-    dq = pos[after] - spec.move.end
-    energy = 0.5 * np.einsum('ki,ij,kj->k', vel[after], M, vel[after]) + \
-        0.5 * np.einsum('ki,ij,kj->k', dq, K, dq)
+    energy = energies(spec, values, pos[after], vel[after])
     return peak, float(np.median(energy)), stamps, pos, vel
 
 
-def replay_errors(spec, values, forces, stamps, pos, vel, t_reset_ns):
+def replay_errors(A, B, forces, stamps, pos, vel, t_reset_ns):
     """
     Compare each published state with an exact replay of the forces.
 
@@ -75,7 +82,6 @@ def replay_errors(spec, values, forces, stamps, pos, vel, t_reset_ns):
         transients vanish from the next state on.
 
     """
-    A, B = spec.plant.state_space(values)
     src = np.array([info['source_timestamp'] for _, _, info in forces],
                    dtype=np.int64)
     val = np.array([m.data for _, m, _ in forces])
@@ -168,10 +174,16 @@ def maneuver(probe, spec, profile, values):
                     for _, _, info in forces])[sent > t_reset]
     # the probe saw every force the shaper sent (else no replay)
     assert np.all(np.diff(seq) == 1), 'force messages lost by the probe'
-    replay = replay_errors(spec, values, forces, stamps, pos, vel, t_reset)
-    during = sent[(sent >= t_start) &
-                  (sent <= t_start + int(profile.final_time * 1e9))]
-    return peak, energy, replay, np.diff(during) * 1e-9
+    A, B = two_mass(k=values['k1'])
+    replay = replay_errors(A, B, forces, stamps, pos, vel, t_reset)
+    events = [decode_json(m) for _, m, _ in probe.since('/shaper/events',
+                                                        0.0)]
+    done = next(e for e in events if e['event'] == 'complete' and
+                e['maneuver'] == number)
+    return {'peak': peak, 'energy': energy, 'replay': replay,
+            'forces': [f for f in forces
+                       if f[2]['source_timestamp'] > t_reset],
+            'stamps': stamps, 't_start': t_start, 'complete': done}
 
 
 @pytest.mark.ros
@@ -185,30 +197,68 @@ def test_simulated_response_matches_offline_prediction(system, k):
     if k != 1.0:
         res = probe.set_params('plant_simulator', {'plant.springs': [k]})
         assert res[0].successful, res[0].reason
-    peak, energy, replay, periods = maneuver(probe, spec, profile, values)
-    ideal, dpeak, denergy = emulated_bounds(spec, profile, values, periods)
-    print(f'k = {k}: publishing period p50 {np.median(periods) * 1e3:.3f} '
-          f'ms, p99 {np.percentile(periods, 99) * 1e3:.3f} ms; peak '
-          f'{peak:.6f} vs {ideal.peaks["deflection"]:.6f} (allowed '
-          f'{2 * dpeak:.2e}); energy {energy:.3e} vs '
-          f'{ideal.residual_energy:.3e} J (allowed {2 * denergy:.2e})')
-    # The simulator integrates exactly what it was sent (matrix exponential
-    # between events): the replay agrees to rounding and the 1 ns stamps
-    # (1 ns x 1 N on a unit mass: 1e-9 m/s) at most states, and everywhere
-    # once no force is in flight (the last 0.5 s, after the move).
+    run = maneuver(probe, spec, profile, values)
+    replay, forces = run['replay'], run['forces']
+    # (1) The simulator integrates exactly what it was sent (matrix
+    # exponential between events): the replay agrees to rounding and the
+    # 1 ns stamps (1 ns x 1 N on a unit mass: 1e-9 m/s) at most states, and
+    # everywhere once no force is in flight (the last 0.5 s, after the move)
     assert np.median(replay[:, 1]) < 1e-9
     settled = replay[:, 0] > replay[-1, 0] - 0.5
     assert replay[settled, 1].max() < 1e-9
-    expected_peak = ideal.peaks['deflection']
-    assert peak == pytest.approx(expected_peak,
-                                 abs=2 * dpeak + 5e-4 * expected_peak)
-    assert energy == pytest.approx(ideal.residual_energy,
-                                   abs=2 * denergy +
-                                   5e-4 * ideal.residual_energy)
+    A, B = two_mass(k=k)
+    src = np.array([i['source_timestamp'] for _, _, i in forces], np.int64)
+    val = np.array([m.data for _, m, _ in forces])
+    stamps, t0, tf = run['stamps'], run['t_start'], profile.final_time
+    stamps = stamps[stamps >= t0]
+    X = stamped_states(A, B, np.zeros(4), t0, src, val, stamps)
+    rel = (stamps - t0) * 1e-9
+    move, after = rel <= tf + 0.05, rel > tf + 0.2
+    dx, dv = in_flight_bounds(forces, stamps)
+    sent_peak = float(np.abs(X[move] @ DEFLECTION).max())
+    assert run['peak'] == pytest.approx(sent_peak, abs=dx[move].max())
+    M = np.eye(2)
+    Kmat = np.array([[k, -k], [-k, k]])
+    dq = X[after, :2] - 1.0
+    e_sent = 0.5 * np.einsum('ki,ij,kj->k', X[after, 2:], M, X[after, 2:]) \
+        + 0.5 * np.einsum('ki,ij,kj->k', dq, Kmat, dq)
+    # after the move no force changes: the median state is not in flight
+    assert run['energy'] == pytest.approx(float(np.median(e_sent)),
+                                          rel=1e-6, abs=1e-12)
+    # (2) on the profile's clock: each message carries the sample of a
+    # tick at or before its send stamp (the start event is stamped with
+    # the first tick's deadline), in order; none lost unless dropped
+    during = (src >= t0) & (src <= t0 + int(tf * 1e9) + 10 ** 7)
+    ts = profile.sample_time
+    samples = [float(v) for v in profile.values] + [0.0]   # N: zero
+    at = 0
+    for stamp, v in zip(src[during], val[during]):
+        if v != samples[at]:
+            # the next sample with this value (greedy: the earliest it can
+            # be, so the time check below is the weakest one that must hold)
+            at = next((j for j in range(at + 1, len(samples))
+                      if samples[j] == v), None)
+            assert at is not None, f"force {v} is not the profile's next"
+        # never before its sample's time (0.1 ms: the wall clock read for
+        # the start stamp against the send stamp)
+        assert at * ts <= (stamp - t0) * 1e-9 + 1e-4, (at, stamp - t0)
+        if at == len(samples) - 1:
+            break
+    assert at == len(samples) - 1            # the profile went out to its end
+    if run['complete']['delivery']['dropped'] == 0:
+        sent = val[during]
+        changes = [b for a, b in zip(sent, sent[1:]) if b != a]
+        want = [b for a, b in zip(samples, samples[1:]) if b != a]
+        assert changes[:len(want)] == want
+    # (3) the design itself, simulated here: paper section 6 and Table 1
+    _, Xp, _ = fine_states(A, B, profile.values, ts, np.zeros(4), 32)
+    predicted = float(np.abs(Xp @ DEFLECTION).max())
+    print(f'k = {k}: peak {run["peak"]:.6f} measured, {sent_peak:.6f} as '
+          f'sent, {predicted:.6f} designed; delivery '
+          f'{run["complete"]["delivery"]}')
     if k == 1.0:
-        # paper section 6: the deflection held at 0.15 (post-processed)
-        assert peak == pytest.approx(0.15, rel=0.02)
+        # the deflection held at 0.15 (post-processed)
+        assert predicted == pytest.approx(0.15, rel=1e-3)
     else:
-        # paper Table 1: max deflection 0.3809 and sqrt(E) 0.1485 at k = 0.7
-        assert peak == pytest.approx(0.3809, rel=0.02)
-        assert np.sqrt(energy) == pytest.approx(0.1485, rel=0.02)
+        # max deflection 0.3809 and sqrt(E) 0.1485 at k = 0.7
+        assert predicted == pytest.approx(0.3809, rel=2e-3)

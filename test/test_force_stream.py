@@ -24,9 +24,11 @@ from shaper_ros.nodes.force_stream import ForceStream, ManeuverClock
 
 
 def exact_ticks(ts: Fraction, n: int, period: Fraction) -> list[Fraction]:
+    # a grid point less than P / 4 before a boundary gives way to it
     tf = n * ts
-    grid = {j * period for j in range(int(tf / period) + 1)}
     bounds = {k * ts for k in range(n + 1)}
+    grid = {j * period for j in range(int(tf / period) + 1)
+            if not any(0 < b - j * period < period / 4 for b in bounds)}
     return sorted(t for t in grid | bounds if t <= tf)
 
 

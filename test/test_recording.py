@@ -16,15 +16,19 @@ at most 0.25 s, is killed with SIGKILL.  Then:
   messages (bag B streamed, as Foxglove opens a file without an index);
 - its schemas are the installed .msg files with their dependencies, its
   channels carry the offered QoS and the type hashes;
-- the analyzer's figures match the design module's offline prediction on
-  the recorded plant, within the tick-sampling tolerance of
-  test_end_to_end.py;
-- the killed bag B has no footer but analyzes to the same figures;
-- shaper-replay of bag A's force into a fresh simulator reproduces the
-  recorded deflection.
+- the analyzer's predicted figures match an independent simulation of the
+  profile on the recorded plant; its delivered figures, an independent
+  exact simulation of the forces as sent (send stamps); the measured ones
+  equal those up to forces in flight (bounded from the stamps);
+- the killed bag B has no footer but analyzes to the same figures, and
+  holds every force sent more than 2 s before the kill;
+- shaper-replay of bag A's force into a fresh simulator sends the recorded
+  forces in order with their spacing, and the fresh simulator's response
+  is the exact one to them.
 """
 
 import json
+import math
 import os
 from pathlib import Path
 import shutil
@@ -33,15 +37,15 @@ import subprocess
 import sys
 import time
 
-from builders import (DEFLECTION, fine_states, mechanical_energy, TARGET,
-                      two_mass)
+from builders import (DEFLECTION, fine_states, mechanical_energy,
+                      stamped_states, TARGET, two_mass)
 import numpy as np
 import pytest
-from ros_helpers import emulated_bounds, Probe, wait_for
+from ros_helpers import in_flight_bounds, Probe, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros.analysis import analyze
 from shaper_ros.client import spinning
-from shaper_ros.design import Profile, spec_from_dict
+from shaper_ros.design import Profile
 from shaper_ros.interface import LATCHED
 from shaper_ros.processes import start_node, stop_process
 from shaper_ros.recording import (bag_metadata, mcap_is_complete,
@@ -110,6 +114,7 @@ def recorded(ros, tmp_path_factory):
             for k in (1.0, 0.7):
                 run_maneuver(probe, k)
             forces = list(probe.messages['/force'])
+            t_kill = time.time_ns()
             rec_b.send_signal(signal.SIGKILL)
             rec_b.wait(timeout=10)
             assert stop_process(rec_a) == 0, (root / 'rec_a.log').read_text()
@@ -117,6 +122,7 @@ def recorded(ros, tmp_path_factory):
         for proc in (shp, sim, rec_a, rec_b):
             stop_process(proc)
     return {'a': bag_a, 'b': bag_b, 'forces': forces, 'root': root,
+            't_kill': t_kill,
             'profile': profiles[-1][1]}
 
 
@@ -249,7 +255,13 @@ def test_foxglove_reads_both_bags(recorded, foxglove):
     for message in read_bag(recorded['b']):
         ours[message.topic] = ours.get(message.topic, 0) + 1
     assert cut['counts'] == ours
-    assert cut['counts']['/force'] > 0.9 * fox['counts']['/force']
+    # chunks close at 0.25 s of age: every force sent more than 2 s before
+    # the kill is in (the rest of 2 s: the writer's lag on a busy machine)
+    before = {pub for _, pub, _ in a['/force']
+              if pub < recorded['t_kill'] - 2_000_000_000}
+    in_b = {message.publish_time_ns for message in read_bag(recorded['b'])
+            if message.topic == '/force'}
+    assert before and before <= in_b
 
 
 def share_file(type_name: str, suffix: str) -> Path:
@@ -321,12 +333,11 @@ def test_analysis_matches_offline_prediction(recorded):
     forces = recorded['forces']
     src = np.array([info['source_timestamp'] for _, _, info in forces],
                    dtype=np.int64)
+    val = np.array([msg.data for _, msg, _ in forces])
     for m in result.maneuvers:
-        spec = spec_from_dict(m.report['spec'])
         n = recorded['profile'].layout.dim[1].size
         data = np.array(recorded['profile'].data).reshape(2, n)
         profile = Profile(float(data[0, 1]), data[1, :-1])
-        values = {'k1': m.plant_values['k1']}
         # the offline prediction, simulated here independently of the
         # package: the hand-written Eq. 53 model of the recorded plant, exact
         # ZOH, 32 points per interval (builders.py)
@@ -335,27 +346,42 @@ def test_analysis_matches_offline_prediction(recorded):
         assert move['from'] == [0.0, 0.0] and move['to'] == [1.0, 1.0]
         k = m.plant_values['k1']
         A, B = two_mass(k=k)
+        K = np.array([[k, -k], [-k, k]])
         _, X, _ = fine_states(A, B, profile.values, profile.sample_time,
                               np.zeros(4), 32)
         peak = float(np.abs(X @ DEFLECTION).max())
-        energy = float(mechanical_energy(X[-1], np.eye(2),
-                                         np.array([[k, -k], [-k, k]]),
-                                         TARGET[:2]))
+        energy = float(mechanical_energy(X[-1], np.eye(2), K, TARGET[:2]))
         assert m.predicted['max_output'] == pytest.approx(peak, rel=1e-6)
         assert m.predicted['residual_energy'] == pytest.approx(
             energy, rel=1e-6, abs=1e-12)
-        during = src[(src >= m.start_ns) &
-                     (src <= m.start_ns + int(m.final_time * 1e9))]
-        _, dpeak, denergy = emulated_bounds(spec, profile, values,
-                                            np.diff(during) * 1e-9)
+        # what was sent and when (the probe's copy of the force stream,
+        # send stamps), simulated here exactly at the recorded states'
+        # stamps: the analysis's delivered figures, and what the simulator
+        # measured up to forces in flight
+        t = m.series['t']
+        stamps = m.start_ns + np.rint(t * 1e9).astype(np.int64)
+        Xs = stamped_states(A, B, np.zeros(4), m.start_ns, src, val, stamps)
+        during, after = t <= m.final_time, t >= m.final_time
+        sent_peak = float(np.abs(Xs[during] @ DEFLECTION).max())
+        sent_energy = float(mechanical_energy(Xs[after][0], np.eye(2), K,
+                                              TARGET[:2]))
+        assert m.delivered['max_output'] == pytest.approx(sent_peak,
+                                                          rel=1e-7)
+        assert m.delivered['residual_energy'] == pytest.approx(
+            sent_energy, rel=1e-6, abs=1e-12)
+        dx, dv = in_flight_bounds(forces, stamps)
         assert m.measured['max_output'] == pytest.approx(
-            peak, abs=2 * dpeak + 5e-4 * peak)
-        assert m.measured['residual_energy'] == pytest.approx(
-            energy, abs=2 * denergy + 5e-4 * energy)
+            sent_peak, abs=dx[during].max())
+        # sqrt(E) is a seminorm: it moves by at most sqrt(m / 2) dv
+        assert math.sqrt(m.measured['residual_energy']) == pytest.approx(
+            math.sqrt(sent_energy), abs=math.sqrt(0.5) * dv[after][0])
         # the recorded design report is the design's own (nominal) figure
         assert m.report['final_time'] == pytest.approx(profile.final_time)
-        assert m.measured['final_time'] == pytest.approx(
-            profile.final_time, abs=3.0 / RATE)
+        # start to complete: tf, plus the last tick's lateness (the
+        # shaper's own count, in its complete event)
+        late = m.measured['delivery']['late_ms_max'] * 1e-3
+        assert profile.final_time - 1e-3 <= m.measured['final_time'] <= \
+            profile.final_time + late + 0.2
 
 
 @pytest.mark.ros
@@ -385,15 +411,18 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
                      tmp_path / 'sim.log', '-p', f'publish_rate:={RATE}',
                      '-p', 'command_timeout:=5.0')
     probe = Probe('probe_replay')
-    states = probe.record(JointState, '/joint_states', 5000)
+    states = probe.record(JointState, '/joint_states', 20000)
+    replayed_forces = probe.record(Float64, '/force', 20000)
     try:
         with spinning(probe):
             wait_for(lambda: states, 30, what='the fresh simulator')
             probe.call(Trigger, '/plant_simulator/reset')
-            # the first maneuver's forces, from 0.5 s before its start
-            t0 = first.start_ns - 500_000_000
-            t1 = first.start_ns + int((first.final_time + 1.0) * 1e9)
+            t_reset = time.time_ns()
+            # the first maneuver's forces, from 0.5 s before its start (or
+            # the bag's first message)
             origin = min(m[0] for msgs in a.values() for m in msgs)
+            t0 = max(first.start_ns - 500_000_000, origin)
+            t1 = first.start_ns + int((first.final_time + 1.0) * 1e9)
             proc = subprocess.run(
                 [sys.executable, '-m', 'shaper_ros.cli.replay',
                  str(recorded['a']), '--topics', 'force', '--start',
@@ -408,11 +437,30 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
                      what='the states after the replay')
     finally:
         stop_process(sim)
-    # the replayed deflection against the recorded one
+    # replay sends the recorded forces, in order, spaced as they were
+    # recorded (log times); the window's idle zeros may differ at its edges
+    sent = [(info['source_timestamp'], m.data) for _, m, info in
+            replayed_forces if info['source_timestamp'] > t_reset]
+    window = [(log, m.data) for log, _, m in a['/force'] if t0 <= log <= t1]
+    moving = [(t, v) for t, v in sent if v != 0.0]
+    recorded_moving = [(t, v) for t, v in window if v != 0.0]
+    assert [v for _, v in moving] == [v for _, v in recorded_moving]
+    spacing = np.diff([t for t, _ in moving]) - \
+        np.diff([t for t, _ in recorded_moving])
+    assert np.median(np.abs(spacing)) < 1e6          # ns
+    # the fresh simulator's response is the exact one to the forces as
+    # replayed (their send stamps), up to forces in flight
+    stamps = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                       for _, m, _ in states], np.int64)
     pos = np.array([m.position for _, m, _ in states])
-    replayed = np.abs(pos[:, 0] - pos[:, 1]).max()
-    recorded_peak = first.measured['max_output']
-    # Both runs are the same profile sampled at 500 Hz ticks with ~1 ms
-    # jitter; replay adds the jitter of its own sleep loop.  Two such runs
-    # differ by about twice what one differs from the ideal: 2 x 1 %.
-    assert replayed == pytest.approx(recorded_peak, rel=0.02)
+    keep = stamps > sent[0][0]
+    A, B = two_mass(k=first.plant_values['k1'])
+    X = stamped_states(A, B, np.zeros(4), sent[0][0] - 1,
+                       [t for t, _ in sent], [v for _, v in sent],
+                       stamps[keep])
+    fresh = [f for f in replayed_forces if f[2]['source_timestamp'] > t_reset]
+    dx, _ = in_flight_bounds(fresh, stamps[keep])
+    replayed = np.abs(pos[keep, 0] - pos[keep, 1])
+    assert replayed.max() == pytest.approx(
+        float(np.abs(X @ DEFLECTION).max()), abs=dx.max())
+    assert np.all(np.abs(replayed - np.abs(X @ DEFLECTION)) <= dx + 1e-9)

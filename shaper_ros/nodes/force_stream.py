@@ -32,6 +32,8 @@ from typing import Callable, Sequence
 
 #: Ticks closer than this fraction of min(P, Ts) are one tick (rounding).
 MERGE = 1e-6
+#: A grid tick closer than this fraction of P before a boundary is skipped.
+NEAR = 0.25
 #: Seconds from ``begin`` to the maneuver's first tick.
 START_LEAD = 0.003
 #: The process's GIL switch interval while a stream runs (s).
@@ -83,13 +85,18 @@ class ManeuverClock:
         Return the first tick later than ``tau`` (s from the start).
 
         The next grid point or the next boundary, whichever comes first
-        (one tick when they coincide within rounding); never past
+        (one tick when they coincide within rounding, and a grid point
+        less than ``NEAR P`` before a boundary gives way to it); never past
         ``tf``, which is the last tick (the force goes to zero there).
         """
         eps = self._eps
         grid = (math.floor((tau + eps) / self.period) + 1) * self.period
         boundary = (math.floor((tau + eps) / self.sample_time) + 1) \
             * self.sample_time
+        if boundary - NEAR * self.period < grid < boundary - eps:
+            # a grid tick just before a boundary would only repeat the
+            # force a moment before it changes: the boundary takes its place
+            grid = boundary
         return min(grid, boundary, self.final_time)
 
     def ticks_between(self, a: float, b: float) -> int:
