@@ -49,8 +49,9 @@ START = '~/start'
 STOP = '~/stop'
 RESET = '~/reset'
 
-#: Layout labels of the profile message: rows, then samples.
-PROFILE_LABELS = ('time_s,force_N', 'sample')
+#: Layout labels of the profile message: rows, then samples (no comma, so
+#: that ``ros2 topic echo --csv`` keeps one column per value).
+PROFILE_LABELS = ('time_s|force_N', 'sample')
 #: Design report fields published as their own key/value pairs.
 REPORT_KEYS = ('method', 'status', 'final_time', 'sample_time', 'intervals',
                'max_output', 'residual_energy', 'solve_seconds', 'name')

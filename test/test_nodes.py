@@ -59,7 +59,7 @@ def test_profile_and_report_are_latched(ros, pool, benchmark):
         forces = probe.record(Float64, '/force')
         wait_for(lambda: profiles and reports, 10, what='latched messages')
         msg = profiles[-1][1]
-        assert [d.label for d in msg.layout.dim] == ['time_s,force_N',
+        assert [d.label for d in msg.layout.dim] == ['time_s|force_N',
                                                      'sample']
         got = decode_profile(msg)
         # the node's design equals the offline design of the same spec
