@@ -16,6 +16,7 @@ Exceptions escaping the node's own threads are printed as one line, too.
 
 from __future__ import annotations
 
+import gc
 import os
 import re
 import signal
@@ -193,6 +194,13 @@ def spin(node_factory: Callable[..., Node], args=None,
                                else {'context': context}))
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
+        # The imports (numpy, scipy, rclpy, ...) leave some 10^5 long-lived
+        # objects that every full collection traverses with the GIL held:
+        # 15-40 ms pauses that stalled the force stream (measured during
+        # parameter sets and redesigns).  Frozen out of the collector; what
+        # the node allocates from here on is still collected.
+        gc.collect()
+        gc.freeze()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
