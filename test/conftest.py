@@ -141,3 +141,12 @@ def ros():
         rclpy.init()
     yield
     rclpy.try_shutdown()
+
+
+@pytest.fixture(scope='module')
+def pool():
+    """One design worker process for a module's in-process shaper nodes."""
+    from shaper_ros.nodes.worker import make_pool
+    p = make_pool()
+    yield p
+    p.shutdown(wait=True, cancel_futures=True)

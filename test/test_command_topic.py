@@ -16,18 +16,9 @@ import numpy as np
 import pytest
 from ros_helpers import Probe, shaper, wait_for
 from shaper_ros.client import spinning
-from shaper_ros.nodes.worker import make_pool
 from std_msgs.msg import Float64, Float64MultiArray
 
 COMMANDS = '/effort_controller/commands'
-
-
-@pytest.fixture(scope='module')
-def pool():
-    """One design worker process for the in-process shaper nodes."""
-    p = make_pool()
-    yield p
-    p.shutdown(wait=True, cancel_futures=True)
 
 
 @pytest.mark.ros

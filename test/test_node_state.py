@@ -20,7 +20,6 @@ from sensor_msgs.msg import JointState
 from shaper_ros.client import spinning
 from shaper_ros.interface import (decode_planned_motion, decode_state,
                                   LATCHED, parse_started)
-from shaper_ros.nodes.worker import make_pool
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -30,14 +29,6 @@ PLANNED = '/shaper/planned_motion'
 # an early subscriber keeps every change, even a burst of them
 EVERY_STATE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-@pytest.fixture(scope='module')
-def pool():
-    """One design worker process for the in-process shaper nodes."""
-    p = make_pool()
-    yield p
-    p.shutdown(wait=True, cancel_futures=True)
 
 
 def states(store: list) -> list[dict]:

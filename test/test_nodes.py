@@ -28,17 +28,8 @@ from shaper_ros.client import spinning
 from shaper_ros.design import design_profile, spec_from_dict
 from shaper_ros.interface import (decode_json, decode_profile, decode_report,
                                   LATCHED)
-from shaper_ros.nodes.worker import make_pool
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
-
-
-@pytest.fixture(scope='module')
-def pool():
-    """One design worker process for all the in-process shaper nodes."""
-    p = make_pool()
-    yield p
-    p.shutdown(wait=True, cancel_futures=True)
 
 
 @pytest.fixture(scope='module')

@@ -15,20 +15,11 @@ import sys
 import pytest
 from ros_helpers import Probe, shaper, simulator
 from shaper_ros.client import spinning
-from shaper_ros.nodes.worker import make_pool
 
 # the reason, as the issue asks for it (written out, not imported)
 REASON = ('use_sim_time is not supported: the force stream runs on the '
           'system clock and the simulator applies each force at its send '
           'stamp; run without /clock')
-
-
-@pytest.fixture(scope='module')
-def pool():
-    """One design worker process for the in-process shaper."""
-    p = make_pool()
-    yield p
-    p.shutdown(wait=True, cancel_futures=True)
 
 
 @pytest.mark.ros
