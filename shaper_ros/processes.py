@@ -7,11 +7,26 @@ No rclpy here: a child inherits this process's environment, hence its
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+import random
 import signal
 import subprocess
 import sys
 from typing import Sequence
+
+
+def private_domain() -> str:
+    """
+    Keep this process and its children on loopback, on a domain of their own.
+
+    Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and, unless the caller
+    chose one, a random ``ROS_DOMAIN_ID`` in 120..230 (away from the
+    default 0), before rclpy reads them.  Returns the domain id.
+    """
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return os.environ.setdefault('ROS_DOMAIN_ID',
+                                 str(random.randint(120, 230)))
 
 
 def start_module(module: str, args: Sequence[str], log: Path,

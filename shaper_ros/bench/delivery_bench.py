@@ -17,15 +17,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
-import random
 import subprocess
 import sys
 import tempfile
 import time
 
 from ..cli.output import dump_json, guarded, Progress
+from ..processes import private_domain
 
 PEAK_TARGET = 3e-3
 ENERGY_TARGET = 1e-3
@@ -131,8 +130,7 @@ def main(argv=None) -> int:
     """Run the benchmark."""
     args = build_parser().parse_args(argv)
     say = Progress(quiet=args.quiet)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(120, 230)))
+    private_domain()
     with tempfile.TemporaryDirectory(prefix='shaper_delivery_') as tmp:
         root = Path(args.out or tmp)
         rows: list[dict] = []

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
-import random
 import signal
 import sys
 import tempfile
@@ -36,7 +35,7 @@ from .recorder_publisher import (ACK_TIMEOUT, arguments, Events, joint_state,
                                  MATCH_TIMEOUT, SETTLE_SECONDS, stamp_ns,
                                  stamp_struct, TOPIC, TYPE_NAME)
 from ..cli.output import dump_json, fail, guarded, Progress
-from ..processes import start_module, start_node, stop_process
+from ..processes import private_domain, start_module, start_node, stop_process
 from ..recording import bag_files, BagWriter, mcap_is_complete, qos_to_dict, read_bag
 
 #: Seconds between the end of publishing and the recorder's SIGINT.
@@ -427,8 +426,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--joints: expected 0 or more, got {args.joints}')
     if args.burst < 1:
         parser.error(f'--burst: expected 1 or more, got {args.burst}')
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(150, 200)))
+    private_domain()
     if not Path('/proc/self/stat').is_file():
         return fail('needs /proc (Linux) to measure the recorder CPU', 1)
     say = Progress(quiet=args.quiet)

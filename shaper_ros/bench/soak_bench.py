@@ -30,7 +30,6 @@ import argparse
 from array import array
 import os
 from pathlib import Path
-import random
 import re
 import shutil
 import signal
@@ -42,7 +41,7 @@ import time
 import numpy as np
 
 from ..cli.output import dump_json, fail, guarded, number_in, Progress
-from ..processes import start_node, stop_process
+from ..processes import private_domain, start_node, stop_process
 
 SHAPER_MODULE = 'shaper_ros.nodes.shaper_node'
 SIMULATOR_MODULE = 'shaper_ros.nodes.plant_simulator'
@@ -465,8 +464,7 @@ def main(argv: list[str] | None = None) -> int:
         args.sample_period = max(args.duration / 60.0, 1.0)
     if args.warmup is None:
         args.warmup = min(args.duration / 6.0, 60.0)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(150, 200)))
+    private_domain()
     if not Path('/proc/self/status').is_file():
         return fail('needs /proc (Linux) to read the RSS', 1)
     import rclpy

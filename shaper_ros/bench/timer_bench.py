@@ -13,7 +13,6 @@ robust design's final time, designed here first).
 import argparse
 import os
 from pathlib import Path
-import random
 import sys
 import tempfile
 import threading
@@ -24,7 +23,7 @@ import numpy as np
 from .. import paper
 from ..cli.output import dump_json, guarded, number_in, Progress
 from ..design import design_profile
-from ..processes import start_node, stop_process
+from ..processes import private_domain, start_node, stop_process
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,8 +156,7 @@ def main(argv=None) -> int:
     """Run shaper-bench-timer."""
     args = build_parser().parse_args(argv)
     say = Progress(quiet=args.quiet)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(150, 200)))
+    private_domain()
     say('designing the robust profile: its final time is the minimax one')
     final_time = robust_final_time()
     import rclpy

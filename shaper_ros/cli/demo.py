@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 from pathlib import Path
-import random
 import sys
 import threading
 import time
@@ -26,7 +25,7 @@ from ..client import call, set_parameters, spinning, wait_for
 from ..interface import (absolute, decode_json, decode_report, DESIGN_REPORT,
                          EVENTS_TOPIC, parse_started, PLANT_SIMULATOR,
                          REDESIGN, RESET, SHAPER, START)
-from ..processes import start_node, stop_process
+from ..processes import private_domain, start_node, stop_process
 
 DESIGNS = (
     ('nonrobust', {'design.method': 'time_optimal'}),
@@ -183,8 +182,7 @@ def main(argv=None) -> int:
     """Run the demo."""
     args = build_parser().parse_args(argv)
     say = Progress(quiet=args.quiet)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(120, 230)))
+    private_domain()
     out = output_directory(args.out)
     t0 = time.monotonic()
     try:

@@ -32,6 +32,8 @@ class PeriodicThread:
     on_error : callable, optional
         Called with the exception of a failing tick while the context is
         up (at most once per :attr:`ERROR_INTERVAL`); the stream goes on.
+        Without it a failing tick is dropped silently: every node passes
+        one (a log line).
 
     """
 

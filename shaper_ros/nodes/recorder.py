@@ -39,7 +39,7 @@ from .parameters import declare, ParamInfo
 from .periodic import PeriodicThread
 from .rclpy_compat import PolledGroup, take_all
 from .runtime import spin
-from ..design.errors import SpecError
+from ..design.errors import cut, SpecError
 from ..interface import message_class, TOPICS
 from ..recording import BagWriteError, BagWriter, MessageTypeError, qos_to_dict
 
@@ -133,12 +133,20 @@ class Recorder(Node):
         self._discover()
         period = float(self.get_parameter('discovery_period').value)
         self._scan = PeriodicThread(1.0 / period, self._discover,
-                                    'discovery')
+                                    'discovery', alive=self.context.ok,
+                                    on_error=self._thread_failed('discovery'))
         self._scan.start()
         self._drain_thread = PeriodicThread(
             float(self.get_parameter('drain_rate').value), self.drain,
-            'drain')
+            'drain', alive=self.context.ok,
+            on_error=self._thread_failed('drain'))
         self._drain_thread.start()
+
+    def _thread_failed(self, what: str):
+        def report(exc: Exception) -> None:
+            self.get_logger().error(cut(
+                f'{what} failed: {type(exc).__name__}: {exc}', 300))
+        return report
 
     def _absolute(self, topic: str) -> str:
         # relative names follow the node's namespace, as a ROS user expects
