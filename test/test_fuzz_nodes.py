@@ -139,7 +139,10 @@ def test_fuzz_parameters_of_the_shaper(ros):
     node = shaper(pool, publish_rate=200.0)
     probe = Probe('probe_fuzz_shaper')
     probe.record(Float64, '/force')
-    infos = SPEC_PARAMETERS + NODE_PARAMETERS
+    # start-up-only parameters (read-only) are refused on every set, so
+    # hypothesis would only learn that; test_command_topic covers them
+    infos = SPEC_PARAMETERS + tuple(p for p in NODE_PARAMETERS
+                                    if not p.read_only)
     try:
         with spinning(node, probe):
             wait_for(lambda: node.profile is not None, 60,
