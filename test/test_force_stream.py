@@ -20,7 +20,8 @@ import time
 
 import pytest
 
-from shaper_ros.nodes.force_stream import ForceStream, ManeuverClock
+from shaper_ros.nodes.force_stream import (
+    DeliveryStats, ForceStream, ManeuverClock)
 
 
 def exact_ticks(ts: Fraction, n: int, period: Fraction) -> list[Fraction]:
@@ -161,3 +162,16 @@ def test_ticks_between_counts_the_ticks_a_late_wake_skips():
     assert clock.ticks_between(0.004, 0.0165) == 4
     assert clock.ticks_between(0.004, 0.0041) == 0
     assert clock.ticks_between(0.0, 1.0) == len(clock.ticks()) - 2
+
+
+def test_delivery_stats_summarize_the_ticks():
+    late = [(0.001 * i, 0.0001) for i in range(98)]
+    late += [(0.5, 0.02), (0.6, 0.006)]
+    stats = DeliveryStats.of(late, dropped=3)
+    assert stats.ticks == 100 and stats.dropped == 3
+    assert stats.median_ms == pytest.approx(0.1)
+    assert stats.max_ms == pytest.approx(20.0) and stats.worst_at == 0.5
+    assert stats.stalls == 2                  # 20 ms and 6 ms, over 5 ms
+    assert stats.to_dict()['late_ms_max'] == pytest.approx(20.0)
+    assert '20.000 ms (max, due at 0.500 s); 2 over 5 ms, 3 dropped' \
+        in str(stats)

@@ -36,6 +36,8 @@ MERGE = 1e-6
 NEAR = 0.25
 #: Seconds from ``begin`` to the maneuver's first tick.
 START_LEAD = 0.003
+#: A tick later than this (s) counts as a stall.
+STALL = 0.005
 #: The process's GIL switch interval while a stream runs (s).
 SWITCH_INTERVAL = 2e-4
 
@@ -129,6 +131,10 @@ class DeliveryStats:
         Ticks skipped because the thread woke after the next one.
     median_ms, p99_ms, max_ms : float
         Wake-up lateness after the deadline (ms), before the publish call.
+    worst_at : float
+        When the latest tick was due (s from the start).
+    stalls : int
+        Ticks sent more than :data:`STALL` late.
 
     """
 
@@ -137,22 +143,37 @@ class DeliveryStats:
     median_ms: float
     p99_ms: float
     max_ms: float
+    worst_at: float = 0.0
+    stalls: int = 0
 
     @classmethod
-    def of(cls, late: Sequence[float], dropped: int) -> 'DeliveryStats':
-        """Summarize lateness values (s)."""
-        v = sorted(late) or [0.0]
+    def of(cls, late: Sequence[tuple[float, float]],
+           dropped: int) -> 'DeliveryStats':
+        """Summarize (due time, lateness) pairs (s)."""
+        v = sorted(x for _, x in late) or [0.0]
+        worst = max(late, key=lambda p: p[1], default=(0.0, 0.0))
 
         def pick(q: float) -> float:
             return 1e3 * v[min(len(v) - 1, int(q * (len(v) - 1) + 0.5))]
-        return cls(len(late), dropped, pick(0.5), pick(0.99), 1e3 * v[-1])
+        return cls(len(late), dropped, pick(0.5), pick(0.99), 1e3 * v[-1],
+                   worst[0], sum(1 for x in v if x > STALL))
+
+    def __str__(self) -> str:
+        """Return the figures as one log line."""
+        return (f'{self.ticks} ticks, sent {self.median_ms:.3f} ms after '
+                f'their deadline (median), {self.p99_ms:.3f} ms (p99), '
+                f'{self.max_ms:.3f} ms (max, due at {self.worst_at:.3f} s); '
+                f'{self.stalls} over {STALL * 1e3:g} ms, {self.dropped} '
+                'dropped')
 
     def to_dict(self) -> dict:
         """Return plain data (for the ``complete`` event)."""
         return {'ticks': self.ticks, 'dropped': self.dropped,
                 'late_ms_median': round(self.median_ms, 4),
                 'late_ms_p99': round(self.p99_ms, 4),
-                'late_ms_max': round(self.max_ms, 4)}
+                'late_ms_max': round(self.max_ms, 4),
+                'worst_at_s': round(self.worst_at, 6),
+                'stalls': self.stalls}
 
 
 @dataclass
@@ -312,7 +333,7 @@ class ForceStream:
                         idle_next = now + self._period
                 else:
                     tau = max(m.next_tick, now - m.start)
-                    m.late.append(now - deadline)
+                    m.late.append((deadline - m.start, now - deadline))
                     k = m.clock.index_at(tau)
                     value = m.values[k] if k < len(m.values) else 0.0
                     if k >= len(m.values):

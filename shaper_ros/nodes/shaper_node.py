@@ -224,11 +224,7 @@ class ShaperNode(Node):
             self._running = False
             self._event('complete', delivery=stats.to_dict())
             self._install_pending()
-        self.get_logger().info(
-            f'maneuver {maneuver} complete: {stats.ticks} ticks, sent '
-            f'{stats.median_ms:.3f} ms after their deadline (median), '
-            f'{stats.p99_ms:.3f} ms (p99), {stats.max_ms:.3f} ms (max); '
-            f'{stats.dropped} dropped')
+        self.get_logger().info(f'maneuver {maneuver} complete: {stats}')
 
     def _event(self, kind: str, **extra) -> None:
         data = {'event': kind, 'maneuver': self._maneuver,
