@@ -16,6 +16,7 @@ constraints:
 design:
   method: minimax
   limits: samples          # the paper's convention: limits at the samples
+  smoothing: coast         # the paper's coasting force on active-limit arcs
   intervals: 500
   final_time: 6.60575      # N Ts of config/paper_robust.yaml at N = 500
   energy_tolerance: 0.03

@@ -16,6 +16,7 @@ constraints:
 design:
   method: minimax
   limits: samples          # the paper's convention: limits at the samples
+  smoothing: coast         # the paper's coasting force on active-limit arcs
   intervals: 500
   final_time: 7.92690      # 1.2 x N Ts of config/paper_robust.yaml
   energy_tolerance: 0.005

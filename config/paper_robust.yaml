@@ -16,5 +16,6 @@ constraints:
 design:
   method: robust
   limits: samples          # the paper's convention: limits at the samples
+  smoothing: coast         # the paper's coasting force on active-limit arcs
   intervals: 500
 uncertainty: {parameter: k1, low: 0.7, high: 1.3, samples: 5}

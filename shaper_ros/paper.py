@@ -85,11 +85,14 @@ def benchmark_data(method: str = 'time_optimal', name: str | None = None,
     Return the benchmark spec as plain data with design changes.
 
     The limits hold at the samples, as in the paper (``design.limits:
-    samples``), unless ``limits`` says otherwise; BENCHMARK itself (the
-    shaper node's defaults) keeps the default continuous-time limits.
+    samples``), and the profile is post-processed as the paper does, by
+    the coasting force on active-limit arcs (``design.smoothing: coast``),
+    unless ``design`` says otherwise; BENCHMARK itself (the shaper node's
+    defaults) keeps the default continuous-time limits and smoothing.
     """
     data = copy.deepcopy(BENCHMARK)
-    data['design'].update({'method': method, 'limits': 'samples', **design})
+    data['design'].update({'method': method, 'limits': 'samples',
+                           'smoothing': 'coast', **design})
     data['name'] = name or {'time_optimal': 'paper_nonrobust',
                             'robust': 'paper_robust',
                             'minimax': 'paper_minimax'}[method]

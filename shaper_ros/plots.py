@@ -64,9 +64,13 @@ def plot_design(result, path: str | Path, tail: float | None = None) -> Path:
     spec = result.spec
     tf = result.final_time
     tail = 0.15 * tf if tail is None else tail
-    profiles = [('delivered', result.profile)]
+    report = result.to_dict()
+    how = report.get('smoothing', {}).get('method', 'none')
+    profiles = [(f'delivered ({how}), total variation '
+                 f'{report["total_variation"]:.4g} N', result.profile)]
     if result.raw_profile is not result.profile:
-        profiles.insert(0, ('LP (before post-processing)',
+        profiles.insert(0, (f'LP, total variation '
+                            f'{report["total_variation_lp"]:.4g} N',
                             result.raw_profile))
     traj = _response(spec, result.profile, tail=tail)
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
@@ -286,3 +290,72 @@ def plot_analysis(analysis: Analysis, directory: str | Path) -> list[str]:
         plt.close(fig)
         files.append(str(name))
     return files
+
+
+def plot_range_check(result, path: str | Path) -> Path | None:
+    """
+    Plot a design's worst case across its uncertainty range.
+
+    Per uncertain parameter: each output's continuous-time peak at the
+    plants the range check simulated (points) and its certified bound on
+    every interval (steps), as fractions of its limit; below, the residual energy at
+    tf the same way.  The design's samples (minimax) or the nominal value
+    are marked.
+
+    Parameters
+    ----------
+    result : DesignResult
+        A design whose report has ``range_check`` curves.
+    path : str or Path
+        PNG file to write.
+
+    Returns
+    -------
+    Path or None
+        None when the report has no curves.
+
+    """
+    from .design.minimax import parameter_samples
+    curves = result.to_dict().get('range_check', {}).get('curves')
+    if not curves:
+        return None
+    plt = _pyplot()
+    spec = result.spec
+    fig, axes = plt.subplots(2, len(curves), figsize=(7 * len(curves), 7),
+                             squeeze=False)
+    for j, cv in enumerate(curves):
+        name = cv['parameter']
+        if spec.design.method == 'minimax':
+            marks = sorted({s[name] for s in parameter_samples(spec)})
+        else:
+            marks = [spec.plant.parameter(name).nominal]
+        edges = np.asarray(cv['edges'])
+        top, bottom = axes[0, j], axes[1, j]
+        for c in spec.constraints:
+            line, = top.plot(cv['points'],
+                             np.asarray(cv['peaks'][c.name]) / c.bound, 'o',
+                             ms=3, label=f'{c.name}: found')
+            top.stairs(np.asarray(cv['upper'][c.name]) / c.bound, edges,
+                       baseline=None, color=line.get_color(),
+                       label=f'{c.name}: certified bound')
+        top.axhline(1.0, color='0.4', ls='--', lw=0.8)
+        top.set_ylabel('max over [0, tf] |output| / its limit')
+        top.set_title(f'{spec.name}: worst case over {name} in '
+                      f'[{cv["low"]:g}, {cv["high"]:g}]'
+                      + ('' if cv['certified'] else ' (not certified)'))
+        bottom.semilogy(cv['points'], np.maximum(cv['residual_energy'],
+                                                 1e-300), 'o', ms=3,
+                        label='found')
+        bottom.stairs(np.maximum(cv['residual_energy_upper'], 1e-300),
+                      edges, baseline=None, label='certified bound')
+        bottom.set_ylabel('residual energy at tf (J)')
+        bottom.set_xlabel(name)
+        for ax in (top, bottom):
+            for m in marks:
+                ax.axvline(m, color='0.6', lw=0.8, ls=':')
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

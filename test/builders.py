@@ -448,3 +448,64 @@ def set_path(data, path, value):
 
 
 DELETE = object()
+
+
+# -- outputs between the samples, and the least total variation ---------------
+def output_matrix(final_time, intervals, A, B, L, substeps=1):
+    """
+    Return the outputs ``L x`` at ``t_k + j Ts / substeps`` as rows over u.
+
+    Row ``k substeps + j - 1`` (k = 0..N-1, j = 1..substeps) is the output
+    at ``t_k + j Ts / substeps`` from rest at 0: ``L Phi(tau) x_k + L
+    Gamma(tau) u_k`` with ``x_k = sum_(i<k) G^(k-1-i) H u_i``; j =
+    substeps is the sample k + 1 (Eq. 12's rows).
+    """
+    N = intervals
+    dt = final_time / N
+    G, H = zoh(A, B, dt)
+    resp = np.empty((N, A.shape[0]))          # G^m H
+    resp[0] = H
+    for m in range(1, N):
+        resp[m] = G @ resp[m - 1]
+    out = np.empty((N, substeps, N))
+    for j in range(1, substeps + 1):
+        Phi, Gam = zoh(A, B, dt * j / substeps)
+        h = resp @ (L @ Phi)                   # L Phi G^m H
+        T = scipy.linalg.toeplitz(np.r_[0.0, h[:-1]], np.zeros(N))
+        T[np.arange(N), np.arange(N)] = L @ Gam
+        out[:, j - 1, :] = T
+    return out.reshape(N * substeps, N)
+
+
+def least_variation(N, u_max, A_eq, b_eq, A_ub=None, b_ub=None,
+                    rate_step=None, feasibility=False):
+    """
+    Minimize ``sum |u(k+1) - u(k)|`` with linprog (or test feasibility).
+
+    Variables ``[u (N), p (N-1), q (N-1)]`` with ``u(k+1) - u(k) = p_k -
+    q_k``, ``p, q >= 0``, cost ``sum p + q``; ``|u| <= u_max``; ``A_eq u =
+    b_eq``, ``A_ub u <= b_ub``; with ``rate_step`` also ``|u(k+1) - u(k)|
+    <= rate_step`` and ``|u(0)|, |u(N-1)| <= rate_step`` (the force steps
+    from and to zero).  ``feasibility``: zero cost.
+    """
+    m = N - 1
+    D = np.diff(np.eye(N), axis=0)             # (u(k+1) - u(k)) rows
+    eq = [np.hstack([A_eq, np.zeros((A_eq.shape[0], 2 * m))]),
+          np.hstack([D, -np.eye(m), np.eye(m)])]
+    beq = [b_eq, np.zeros(m)]
+    ub, bub = [], []
+    if A_ub is not None:
+        ub.append(np.hstack([A_ub, np.zeros((A_ub.shape[0], 2 * m))]))
+        bub.append(b_ub)
+    bounds = [(-u_max, u_max)] * N + [(0, None)] * (2 * m)
+    if rate_step is not None:
+        ub.append(np.hstack([np.vstack([D, -D]), np.zeros((2 * m, 2 * m))]))
+        bub.append(np.full(2 * m, rate_step))
+        for k in (0, N - 1):
+            bounds[k] = (max(-u_max, -rate_step), min(u_max, rate_step))
+    cost = np.r_[np.zeros(N), np.zeros(2 * m) if feasibility
+                 else np.ones(2 * m)]
+    return scipy.optimize.linprog(
+        cost, A_ub=np.vstack(ub) if ub else None,
+        b_ub=np.concatenate(bub) if bub else None, A_eq=np.vstack(eq),
+        b_eq=np.concatenate(beq), bounds=bounds, method='highs')

@@ -52,6 +52,7 @@ def test_design_json_and_files(tmp_path):
     assert saved['result']['final_time'] == pytest.approx(
         report['final_time'])
     assert (tmp_path / 'paper_nonrobust.png').stat().st_size > 10_000
+    assert (tmp_path / 'paper_nonrobust_range.png').stat().st_size > 10_000
     assert 'final-time search' in proc.stderr     # progress on stderr
 
 
@@ -156,7 +157,7 @@ def test_reproduce_table_and_figures(tmp_path):
                                                for n in notes)
     names = sorted(Path(f).name for f in out['figures'])
     assert [n[:4] for n in names] == ['fig3', 'fig4', 'fig5', 'fig6', 'fig7',
-                                      'fig8', 'fig9']
+                                      'fig8', 'fig9'] + ['rang'] * 4
     assert (tmp_path / 'table1.md').read_text().count('|') > 20
 
 

@@ -5,7 +5,9 @@ For each design (nonrobust, robust, minimax with five samples) and each N
 it runs in this process:
 
 - the project's design as a user gets it (continuous-time limits,
-  certified), median wall and CPU time of ``--repeat`` runs;
+  certified, smoothed to the least total variation), median wall and CPU
+  time of ``--repeat`` runs, with the smoothing stage's own time and the
+  same design without it (``design.smoothing: none``): what it adds;
 - the converged optimum it must be close to: the same design on the full
   grid (one force value per sample) at ``--reference-n`` samples with a
   search tolerance of 1e-9 (the discrete optimum converges like N^-1.3, so
@@ -113,7 +115,7 @@ def _value(result, name: str) -> float:
 
 def converged(name: str, N: int, tf_robust: float | None) -> float:
     """Return the design's optimum on the full grid of N, to 1e-9."""
-    spec = _spec(name, N, tf_robust, 'continuous')
+    spec = _spec(name, N, tf_robust, 'continuous', smoothing='none')
     tight = spec if name == 'minimax' else \
         spec.with_design(time_tolerance=1e-9)
     level = grid.EXACT_LEVEL
@@ -129,10 +131,19 @@ def run_case(name: str, N: int, args, say, tf_robust: float | None,
              reference: float | None = None) -> dict:
     """Time one design at one N; its references and the baseline."""
     say(f'{name} N = {N}: project')
-    spec = _spec(name, N, tf_robust, 'continuous')
+    spec = _spec(name, N, tf_robust, 'continuous', smoothing='tv')
     result, wall, cpu = _timed(spec, args.repeat)
+    # the same design without the smoothing stage: what smoothing adds
+    _, plain_wall, _ = _timed(_spec(name, N, tf_robust, 'continuous',
+                                    smoothing='none'), args.repeat)
+    smoothing = result.extra.get('smoothing', {})
     row = {'design': name, 'N': N, 'status': result.status,
            'project_seconds': wall, 'project_cpu_seconds': cpu,
+           'unsmoothed_seconds': plain_wall,
+           'smoothing_seconds': smoothing.get('seconds'),
+           'smoothing_added': wall / plain_wall - 1.0,
+           'total_variation_lp': result.to_dict().get('total_variation_lp'),
+           'total_variation': result.to_dict().get('total_variation'),
            'project_lp_solves': result.lp_solves,
            'force_values': result.extra.get('force_values'),
            'value': _value(result, name)}
@@ -185,7 +196,7 @@ def _baseline(row: dict, name: str, N: int, args, say,
 
 def peak_memory(name: str, N: int, tf_robust: float | None) -> dict:
     """Peak Python memory (tracemalloc, MB) of one design, and the RSS."""
-    spec = _spec(name, N, tf_robust, 'continuous')
+    spec = _spec(name, N, tf_robust, 'continuous', smoothing='tv')
     tracemalloc.start()
     try:
         design_profile(spec)
@@ -205,7 +216,7 @@ def _format(rows: list[dict]) -> str:
     lines = [f"{'design':<10} {'N':>6} {'wall s':>8} {'cpu s':>7} "
              f"{'target':>7} {'before':>7} {'LPs':>4} {'value':>11} "
              f"{'vs conv':>9} {'vs full':>9} {'samples':>11} {'base s':>8} "
-             f"{'speedup':>8} {'cost/N':>7}"]
+             f"{'speedup':>8} {'cost/N':>7} {'smooth s':>8} {'+smooth':>7}"]
     prev: dict = {}
     for r in rows:
         key = (r['design'], r['N'])
@@ -228,7 +239,9 @@ def _format(rows: list[dict]) -> str:
                      f"{r['project_seconds']:8.3f} "
                      f"{r['project_cpu_seconds']:7.3f} {target} {before} "
                      f"{r['project_lp_solves']:4d} {r['value']:11.7f} {err} "
-                     f"{samples} {base} {_cell(growth, 7, '.2f')}")
+                     f"{samples} {base} {_cell(growth, 7, '.2f')} "
+                     f"{_cell(r.get('smoothing_seconds'), 8, '.3f')} "
+                     f"{_cell(r.get('smoothing_added'), 7, '.0%')}")
     return '\n'.join(lines)
 
 
@@ -267,7 +280,10 @@ def main(argv=None) -> int:
           "convention; base s: the paper's method (condensed "
           'LP, bisection), speedup against the project in the sample '
           'convention; cost/N: (cpu_N / cpu_prev) / (N / N_prev), 1 = '
-          'linear.')
+          'linear; smooth s: the smoothing stage (least total variation, '
+          'design.smoothing: tv) as the design reports it; +smooth: the '
+          "design's wall time over the same design with design.smoothing: "
+          'none, run here (issue 13: at most +50 %).')
     for m in memory:
         print(f"peak memory {m['design']} N = {m['N']}: "
               f"{m['python_peak_mb']:.0f} MB of Python objects (tracemalloc)"

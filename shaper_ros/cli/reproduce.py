@@ -234,7 +234,10 @@ def make_figures(results: dict, sweeps: dict, raw_sweep, out: Path) -> list:
                                    out / 'fig9_max_deflection.png',
                                    'Fig. 9: maximum deflection vs stiffness',
                                    marks))
-    return [str(f) for f in files]
+    for k in paper.DESIGNS:     # the worst case over the range, certified
+        files.append(plots.plot_range_check(results[k],
+                                            out / f'range_{k}.png'))
+    return [str(f) for f in files if f is not None]
 
 
 @guarded

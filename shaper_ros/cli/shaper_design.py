@@ -65,13 +65,17 @@ def main(argv=None) -> int:
     name = spec.name
     out = output_directory(args.out, files=(
         f'{name}.csv', f'{name}_lp.csv', f'{name}_report.yaml',
-        f'{name}.png'))
+        f'{name}.png', f'{name}_range.png'))
     say(f'{name}: {spec.design.method} design, N = {spec.design.intervals}')
     result = design_profile(spec, progress=say)
     files = write_outputs(result, out)
     if args.plot and result.ok:
         from ..plots import plot_design
         files['plot'] = str(plot_design(result, out / f'{name}.png'))
+        from ..plots import plot_range_check
+        ranged = plot_range_check(result, out / f'{name}_range.png')
+        if ranged is not None:
+            files['range_plot'] = str(ranged)
     say(f'{result.status}: {result.message}')
     for key, path in files.items():
         say(f'wrote {key}: {path}')

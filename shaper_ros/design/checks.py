@@ -161,6 +161,24 @@ def beyond_precision(spec: DesignSpec) -> str:
     return ''
 
 
+def rate_excess(spec: DesignSpec, profile: Profile) -> str:
+    """
+    Return a message if the force changes faster than input_rate_limit.
+
+    ``|u(k+1) - u(k)| / Ts`` over the samples and at both ends, where the
+    force steps from and to zero; '' if within the limit (or none is set).
+    """
+    rate = spec.input_rate_limit
+    if not rate:
+        return ''
+    du = np.abs(np.diff(np.r_[0.0, profile.values, 0.0]))
+    worst = float(du.max()) / profile.sample_time
+    if worst > rate * (1 + 1e-9):
+        return (f'force rate {worst:.6g} N/s above input_rate_limit '
+                f'{rate:g} N/s')
+    return ''
+
+
 def verify_reach(spec: DesignSpec, profile: Profile,
                  sens: Sequence[str]) -> dict:
     """
@@ -214,7 +232,8 @@ def verify_reach(spec: DesignSpec, profile: Profile,
                           'sample')
     if np.abs(profile.values).max() > spec.input_limit * (1 + 1e-9):
         errors.append('force above input_limit')
-    out['error'] = '; '.join(errors)
+    errors.append(rate_excess(spec, profile))
+    out['error'] = '; '.join(e for e in errors if e)
     return out
 
 
@@ -268,7 +287,8 @@ def verify_minimax(spec: DesignSpec, profile: Profile,
                           f'eps at {values}')
     if np.abs(profile.values).max() > spec.input_limit * (1 + 1e-9):
         errors.append('force above input_limit')
-    return '; '.join(errors)
+    errors.append(rate_excess(spec, profile))
+    return '; '.join(e for e in errors if e)
 
 
 def certify_limits(spec: DesignSpec, profile: Profile,
@@ -346,10 +366,11 @@ def postprocess_refusal(spec: DesignSpec, dech: Dechattered) -> str:
             reasons.append(f'{c.name} peak {after:.6g} > {before:.6g}')
     if dech.after.terminal_error > dech.before.terminal_error + 1e-6 * length:
         reasons.append(f'terminal error {dech.after.terminal_error:.2e}')
-    return '; '.join(reasons)
+    reasons.append(rate_excess(spec, dech.profile))
+    return '; '.join(r for r in reasons if r)
 
 
 __all__ = ['VERIFY_TOL', 'CERTIFY_TOL', 'MAX_PHASE', 'limits_at_rest',
            'unreachable', 'beyond_precision',
-           'verify_reach', 'verify_minimax', 'certify_limits',
+           'rate_excess', 'verify_reach', 'verify_minimax', 'certify_limits',
            'postprocess_refusal']

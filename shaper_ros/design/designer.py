@@ -18,6 +18,7 @@ import numpy as np
 from .checks import beyond_precision, limits_at_rest, unreachable
 from .errors import cut, SpecError
 from .minimax import minimax_design
+from .range_check import with_range_check
 from .result import DesignResult, Progress
 from .spec import DesignSpec
 from .time_optimal import time_optimal_design
@@ -57,8 +58,8 @@ def design_profile(spec: DesignSpec, progress: Progress | None = None
             return DesignResult(status='numerical_error', message=trouble,
                                 method=spec.design.method, spec=spec)
         if spec.design.method == 'minimax':
-            return minimax_design(spec, say)
-        return time_optimal_design(spec, say)
+            return with_range_check(minimax_design(spec, say), say)
+        return with_range_check(time_optimal_design(spec, say), say)
     except SpecError:
         raise
     except _NUMERICAL as exc:

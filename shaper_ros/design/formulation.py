@@ -232,6 +232,28 @@ def _fixed_points(spec: DesignSpec, grid: Grid) -> np.ndarray:
     return np.sort(np.concatenate([inside, sub]))
 
 
+def _add_rate_rows(b: LPBuilder, spec: DesignSpec, grid: Grid, w: slice,
+                   scale: float) -> None:
+    """
+    Rows of the force rate limit: ``|w_(j+1) - w_j| <= R Ts / scale``.
+
+    Between consecutive force values (on a grouped grid they change at one
+    sample boundary) and at both ends, where the force steps from and to
+    zero.  A hair inside the limit, so the solver's tolerance stays in it.
+    """
+    rate = spec.input_rate_limit
+    if not rate:
+        return
+    K = grid.count
+    step = rate * grid.sample_time / scale * (1.0 - 1e-7)
+    k = np.arange(K)
+    # row 0: w_0; row j (1..K-1): w_j - w_(j-1); row K: -w_(K-1)
+    i = np.concatenate([k, k + 1])
+    j = np.concatenate([w.start + k, w.start + k])
+    v = np.concatenate([np.ones(K), -np.ones(K)])
+    b.add_rows('rate', K + 1, i, j, v, -step, step)
+
+
 def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
              sensitivities: Sequence[str] = (), *, grid: Grid | None = None,
              points: Sequence[tuple[int, np.ndarray]] = (),
@@ -277,6 +299,7 @@ def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
     w = b.add_columns('u', grid.count, -spec.input_limit / scale,
                       spec.input_limit / scale)
     gamma = b.add_columns('gamma', 1, 0.0, INF, cost=-1.0).start
+    _add_rate_rows(b, spec, grid, w, scale)
     block = add_block(b, 'nominal', model, grid, w)
     which = tuple(LimitRows(0, i) for i in range(len(spec.constraints)))
     _add_limits(b, spec, (block,), grid, w, which, points, margin)
@@ -348,6 +371,7 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
     F = b.add_columns('F', 1, 0.0, INF, cost=0.0 if relax else 1.0).start
     slack = b.add_columns('relax', 1, 0.0, INF, cost=1.0).start if relax \
         else None
+    _add_rate_rows(b, spec, grid, w, scale)
     blocks = []
     which = []
     for s, values in enumerate(samples):

@@ -239,12 +239,17 @@ class SolverOptions:
     crossover : bool
         Run crossover after the interior point (gives a vertex and a basis
         for warm starts, costs time).
+    warm_options : tuple of (str, object)
+        HiGHS options of the warm attempt only (e.g. the primal simplex for
+        a warm basis that is primal feasible but not dual feasible: the
+        objective changed).
 
     """
 
     algorithm: str = 'auto'
     time_limit: float = 120.0
     crossover: bool = False
+    warm_options: tuple = ()
 
 
 def _new_highs():
@@ -402,6 +407,8 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
                        options)
         if attempt == 'warm':
             import highspy
+            for key, value in options.warm_options:
+                h.setOptionValue(key, value)
             if h.setBasis(warm_basis) != highspy.HighsStatus.kOk:
                 notes.append('warm basis rejected')
                 continue

@@ -30,8 +30,9 @@ from .grid import final_steps, Grid
 from .lazy import MARGIN, PointSet, solve_lazy
 from .lp import solve_lp
 from .result import (DesignResult, finish_design, Progress, SearchPoint,
-                     solve_totals)
+                     smoothing_mode, solve_totals)
 from .session import LPSession
+from .smoothing import smooth_minimax
 from .spec import DesignSpec
 
 
@@ -129,9 +130,22 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
         return _failure(spec, 'time_limit', f'minimax LP: {sol.message}',
                         log, t_start, dlp)
     F = float(sol.x[dlp.scalar])
-    raw = Profile(grid.sample_time, dlp.profile_values(sol.x))
-    evals = tuple(evaluate(spec, raw, v) for v in samples)
     objective = [c for c in spec.constraints if c.objective]
+    raw = Profile(grid.sample_time, dlp.profile_values(sol.x))
+    errors = [verify_minimax(spec, raw, samples, F)]
+    levels = {c.name: (-F * c.bound, F * c.bound) for c in objective}
+    if continuous:
+        errors.append(certify_limits(spec, raw, samples, levels))
+    error = '; '.join(e for e in errors if e)
+    smoothed = None
+    if not error and smoothing_mode(spec) == 'tv':
+        say('least total variation at F')
+        smoothed = smooth_minimax(spec, dlp, points, samples, F, raw,
+                                  (sol.basis, sol.x))
+    # the figures of the profile delivered
+    delivered = smoothed.profile if smoothed is not None and \
+        smoothed.profile is not None else raw
+    evals = tuple(evaluate(spec, delivered, v) for v in samples)
 
     def worst(e: Evaluation) -> float:
         return max((e.peaks[c.name] / c.bound for c in objective),
@@ -141,11 +155,6 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
     worst_values = samples[i_worst]
     worst_output = max((evals[i_worst].peaks[c.name] for c in objective),
                        default=float('nan'))
-    levels = {c.name: (-F * c.bound, F * c.bound) for c in objective}
-    errors = [verify_minimax(spec, raw, samples, F)]
-    if continuous:
-        errors.append(certify_limits(spec, raw, samples, levels))
-    error = '; '.join(e for e in errors if e)
     status = 'numerical_error' if error else 'optimal'
     message = (f'minimax F = {F:.6g} of the limit at tf = {tf:.6g} s, worst '
                f'at {worst_values}{note}' if not error else
@@ -160,7 +169,8 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
                          worst_case_parameter=worst_values, samples=evals,
                          certify=(samples, levels),
                          extra={'limits': opts.limits,
-                                'force_values': grid.count})
+                                'force_values': grid.count},
+                         smoothed=smoothed)
 
 
 def _settle(spec, sol, log, t_start, dlp, samples, grid, points, margin,

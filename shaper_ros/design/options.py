@@ -13,10 +13,11 @@ from .validators import integer, number
 METHODS = ('time_optimal', 'robust', 'minimax')
 SOLVERS = ('auto', 'simplex', 'ipm')
 LIMITS = ('continuous', 'samples')
+SMOOTHING = ('tv', 'coast', 'none')
 DESIGN_KEYS = {'method', 'intervals', 'final_time', 'energy_tolerance',
                'pseudo_spring', 'polygon_sides', 'time_tolerance',
                'oversample', 'postprocess', 'solver', 'time_limit',
-               'limits', 'sample_time'}
+               'limits', 'sample_time', 'smoothing', 'smoothing_slack'}
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,16 @@ class DesignOptions:
         Output limits are imposed at this many points per interval
         (1: at the samples, as in the paper).
     postprocess : bool
-        Replace chattering on active limits by the holding input.
+        Post-process the LP's profile at all (False: as ``smoothing:
+        none``).
+    smoothing : str
+        ``tv`` (default): the least total variation of the force at the
+        final time found (:mod:`~shaper_ros.design.smoothing`); ``coast``:
+        the holding input on active-limit arcs
+        (:mod:`~shaper_ros.design.postprocess`, the paper's); ``none``.
+    smoothing_slack : float
+        ``tv``: relative slack the smoothing may take, on tf (time-optimal
+        and robust: tf (1 + slack)) or on F (minimax); 0: none.
     solver : str
         ``auto``, ``simplex`` or ``ipm`` (HiGHS algorithm for cold solves).
     time_limit : float
@@ -77,6 +87,8 @@ class DesignOptions:
     time_tolerance: float = 2e-5
     oversample: int = 1
     postprocess: bool = True
+    smoothing: str = 'tv'
+    smoothing_slack: float = 0.0
     solver: str = 'auto'
     time_limit: float = 120.0
 
@@ -165,6 +177,15 @@ def design_options(data: Any, uncertainty: Sequence[Any],
     postprocess = data.get('postprocess', d.postprocess)
     if not isinstance(postprocess, bool):
         raise SpecError('design.postprocess', 'true or false', postprocess)
+    smoothing = data.get('smoothing', d.smoothing)
+    if smoothing not in SMOOTHING:
+        raise SpecError('design.smoothing', ' | '.join(SMOOTHING), smoothing)
+    slack = number('design.smoothing_slack',
+                   data.get('smoothing_slack', d.smoothing_slack),
+                   minimum=0.0)
+    if slack > 0.5:
+        raise SpecError('design.smoothing_slack', 'a relative slack in '
+                        '0..0.5', slack)
     tol = number('design.time_tolerance',
                  data.get('time_tolerance', d.time_tolerance), positive=True)
     if tol > 0.01:
@@ -185,11 +206,12 @@ def design_options(data: Any, uncertainty: Sequence[Any],
         time_tolerance=tol,
         oversample=integer('design.oversample',
                            data.get('oversample', d.oversample), 1, 64),
-        postprocess=postprocess, solver=solver,
+        postprocess=postprocess, smoothing=smoothing,
+        smoothing_slack=slack, solver=solver,
         time_limit=number('design.time_limit',
                           data.get('time_limit', d.time_limit),
                           positive=True))
 
 
 __all__ = ['DesignOptions', 'design_options', 'METHODS', 'SOLVERS', 'LIMITS',
-           'DESIGN_KEYS']
+           'SMOOTHING', 'DESIGN_KEYS']

@@ -19,6 +19,7 @@ from .formulation import DesignLP
 from .lp import LPSolution
 from .plain_data import plain
 from .postprocess import arcs_summary, dechatter, Dechattered
+from .smoothing import Smoothed, switches, total_variation
 from .spec import DesignSpec
 
 # Called with a short line of text at each step of long work.
@@ -136,8 +137,9 @@ class DesignResult:
     @property
     def intervals(self) -> int:
         """N of the profile (of the spec when there is none)."""
-        if self.raw_profile is not None:
-            return self.raw_profile.intervals
+        for p in (self.profile, self.raw_profile):
+            if p is not None:
+                return p.intervals
         return self.spec.design.intervals
 
     @property
@@ -200,6 +202,11 @@ class DesignResult:
             out['samples'] = [{'values': e.values, 'peaks': e.peaks,
                                'sqrt_residual_energy': e.sqrt_energy}
                               for e in self.samples]
+        for key, p in (('_lp', self.raw_profile), ('', self.profile)):
+            if p is not None:
+                out['total_variation' + key] = total_variation(p.values)
+                out['switches' + key] = switches(p.values,
+                                                 self.spec.input_limit)
         if self.dechattered is not None:
             d = self.dechattered
             out['postprocess'] = {
@@ -233,6 +240,11 @@ def solve_totals(log: SolveLog) -> dict:
             'iterations': int(sum(s.iterations for s in sols))}
 
 
+def smoothing_mode(spec: DesignSpec) -> str:
+    """Return the smoothing a design runs: ``tv``, ``coast`` or ``none``."""
+    return spec.design.smoothing if spec.design.postprocess else 'none'
+
+
 def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                   tf: float, log: SolveLog, solve_seconds: float,
                   dlp: DesignLP, *,
@@ -240,6 +252,7 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                   levels: Mapping[str, tuple[float, float]] | None = None,
                   models: Sequence | None = None,
                   certify: tuple | None = None,
+                  smoothed: Smoothed | None = None,
                   **fields) -> DesignResult:
     """
     Post-process, evaluate and wrap a designed profile.
@@ -266,6 +279,9 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
         The plants and levels the continuous-time certificate of a
         post-processed profile runs on (default: the nominal plant and
         the limits).
+    smoothed : Smoothed, optional
+        The smoothing stage's outcome (``design.smoothing: tv``): its
+        profile, when there is one, is delivered (its final time too).
     **fields
         Further DesignResult fields.
 
@@ -277,7 +293,22 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
     raw_nominal = evaluate(spec, raw)
     dech = None
     profile = raw
-    if spec.design.postprocess and spec.constraints and status == 'optimal':
+    mode = smoothing_mode(spec)
+    extra = dict(fields.pop('extra', {}))
+    extra['smoothing'] = {'method': mode}
+    if smoothed is not None:
+        extra['smoothing'].update(message=smoothed.message,
+                                  seconds=smoothed.seconds,
+                                  lp_solves=smoothed.lp_solves,
+                                  slack=spec.design.smoothing_slack)
+        if smoothed.level is not None:
+            extra['smoothing']['level'] = smoothed.level
+        solve_seconds += smoothed.seconds
+        if smoothed.profile is not None and status == 'optimal':
+            profile, tf = smoothed.profile, smoothed.final_time
+        elif status == 'optimal':
+            message += f'; smoothing {smoothed.message}'
+    if mode == 'coast' and spec.constraints and status == 'optimal':
         dech = dechatter(spec, raw, values=values, levels=levels,
                          models=models)
         if dech.arcs:
@@ -298,8 +329,9 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
         raw_profile=raw, final_time=tf, nominal=nominal,
         raw_nominal=raw_nominal, dechattered=dech,
         search=tuple(p for p, _ in log), solve_seconds=solve_seconds,
-        lp_summary=dlp.lp.summary(), **solve_totals(log), **fields)
+        lp_summary=dlp.lp.summary(), **solve_totals(log), extra=extra,
+        **fields)
 
 
 __all__ = ['SearchPoint', 'DesignResult', 'Progress', 'SolveLog',
-           'solve_totals', 'finish_design']
+           'solve_totals', 'smoothing_mode', 'finish_design']

@@ -117,6 +117,8 @@ class LPSession:
             return self.solve()
         t0 = time.perf_counter()
         self._h.setOptionValue('solver', 'simplex')
+        # rows cut the last vertex off: the dual simplex (HiGHS default)
+        self._h.setOptionValue('simplex_strategy', 1)
         verdict, detail, its = run_highs(self._h, self)
         if verdict == 'optimal':
             return LPSolution(status='optimal', message='warm: optimal',

@@ -25,8 +25,8 @@ from .validators import (at_most, file_stem, integer, label, number,
                          plain_tree, vector)
 
 
-_TOP_KEYS = {'name', 'plant', 'move', 'input_limit', 'constraints', 'design',
-             'uncertainty', 'evaluation'}
+_TOP_KEYS = {'name', 'plant', 'move', 'input_limit', 'input_rate_limit',
+             'constraints', 'design', 'uncertainty', 'evaluation'}
 _CHAIN_KEYS = {'masses', 'springs', 'dampers', 'force_on'}
 _MATRIX_KEYS = {'M', 'K', 'C', 'D'}
 
@@ -127,6 +127,10 @@ class DesignSpec:
         Points of the parameter sweeps in evaluation and reports.
     source : dict
         The normalized plain-data form (round-trips through spec_from_dict).
+    input_rate_limit : float or None
+        Force rate limit (N/s): ``|u(k+1) - u(k)| / Ts <= input_rate_limit``
+        between the samples and at both ends of the profile (the force is
+        zero before and after it); None: unlimited.
 
     """
 
@@ -139,6 +143,7 @@ class DesignSpec:
     name: str = 'design'
     sweep_points: int = 61
     source: dict = field(default_factory=dict)
+    input_rate_limit: float | None = None
 
     def with_design(self, **changes: Any) -> 'DesignSpec':
         """Return a copy with some design options changed (re-validated)."""
@@ -172,6 +177,10 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
     move = _move(data['move'], plant)
     u_max = number('input_limit', data['input_limit'], positive=True,
                    within=(budget.MIN_MAGNITUDE, budget.MAX_MAGNITUDE))
+    rate = data.get('input_rate_limit')
+    if rate is not None:
+        rate = number('input_rate_limit', rate, positive=True,
+                      within=(budget.MIN_MAGNITUDE, budget.MAX_MAGNITUDE))
     constraints = _constraints(data.get('constraints', []), plant)
     uncertainty = _uncertainty(data.get('uncertainty'), plant)
     design = design_options(data.get('design', {}), uncertainty,
@@ -191,7 +200,8 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
     return DesignSpec(plant=plant, move=move, input_limit=u_max,
                       constraints=constraints, design=design,
                       uncertainty=uncertainty, name=name,
-                      sweep_points=sweep_points, source=source)
+                      sweep_points=sweep_points, source=source,
+                      input_rate_limit=rate)
 
 
 # -- sections -----------------------------------------------------------------

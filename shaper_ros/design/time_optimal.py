@@ -44,10 +44,11 @@ from .lazy import MARGIN, PointSet, solve_lazy
 from .lp import LPSolution
 from .plant import rigid_body_time
 from .result import (DesignResult, finish_design, Progress, SearchPoint,
-                     solve_totals, SolveLog)
+                     smoothing_mode, solve_totals, SolveLog)
 from .search import (bracket, integer_bracket, predict_root,
                      resolution_levels, secant_root, TrialPoint)
 from .session import LPSession
+from .smoothing import smooth_reach
 from .spec import DesignSpec
 
 # First trial: this multiple of the rigid-body time, where log gamma rises
@@ -281,7 +282,7 @@ def _search_n(spec: DesignSpec, sens, log: SolveLog, found: dict,
         if hi is None or lo is None:
             return _search_failed(spec, hi and _point(hi, ts), log, n0)
         out.update(lo=_point(lo, ts), hi=_point(hi, ts),
-                   levels=found['levels'] + [hi[0]])
+                   levels=found['levels'] + [hi[0]], points=reach.points)
         if mode == 'samples':
             # the continuous limits are stricter: the search starts here
             out.update(samples=hi[0] * ts, samples_n=hi[0])
@@ -322,6 +323,11 @@ def _finish(spec: DesignSpec, sens, found: dict, log: SolveLog,
     if errors:
         status = 'numerical_error'
         message = 'the LP answer failed verification: ' + '; '.join(errors)
+    smoothed = None
+    if status == 'optimal' and smoothing_mode(spec) == 'tv':
+        say(f'final time {tf:.6g} s; least total variation')
+        smoothed = smooth_reach(spec, sens, dlp, found['points'], raw,
+                                (sol.basis, sol.x))
     say(f'final time {tf:.6g} s; post-processing and evaluation')
     A, B = spec.plant.state_space()
     A, B = sensitivity_system(A, B, [spec.plant.state_space_derivative(p)
@@ -335,7 +341,7 @@ def _finish(spec: DesignSpec, sens, found: dict, log: SolveLog,
     return finish_design(spec, status, message, raw, tf, log, solve_seconds,
                          dlp, models=[(A, B, x0)], bracket=final_bracket,
                          terminal_sensitivity=check.get('sensitivity'),
-                         extra=extra)
+                         extra=extra, smoothed=smoothed)
 
 
 def _timed(result: DesignResult, t_start: float) -> DesignResult:

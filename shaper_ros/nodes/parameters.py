@@ -13,6 +13,7 @@ plant.M, .K, .C, .D            plant: {M, K, C, D}, row-major, used when
                                plant.M is not empty
 move.from, move.to             move: {from, to}
 input_limit                    input_limit
+input_rate_limit               input_rate_limit (0 means unset)
 constraints.names              constraints[i].name
 constraints.outputs            constraints[i].output, concatenated rows
 constraints.limits             constraints[i].limit (symmetric)
@@ -110,6 +111,9 @@ SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
     _p('move.from', [0.0, 0.0], 'double_array', 'start rest position (m)'),
     _p('move.to', [1.0, 1.0], 'double_array', 'target rest position (m)'),
     _p('input_limit', 1.0, 'double', 'force limit u_max (N)', 1e-9, 1e9),
+    _p('input_rate_limit', 0.0, 'double',
+       'force rate limit: change of the force between samples over Ts '
+       '(N/s), also from and to zero at the ends; 0: unset', 0.0, 1e12),
     _p('constraints.names', ['deflection'], 'string_array',
        'names of the output limits'),
     _p('constraints.outputs', [1.0, -1.0, 0.0, 0.0], 'double_array',
@@ -140,7 +144,14 @@ SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
     _p('design.oversample', 1, 'integer',
        'output limits imposed at this many points per interval', 1, 64),
     _p('design.postprocess', True, 'bool',
-       'replace chattering on active limits by the holding input'),
+       "post-process the LP's profile at all (false: as design.smoothing "
+       'none)'),
+    _p('design.smoothing', 'tv', 'string',
+       'tv (least total variation at the final time) | coast (holding '
+       "input on active arcs, the paper's) | none"),
+    _p('design.smoothing_slack', 0.0, 'double',
+       'tv: relative slack on tf (on F for minimax) the smoothing may take',
+       0.0, 0.5),
     _p('design.solver', 'auto', 'string', 'auto | simplex | ipm (HiGHS)'),
     _p('design.time_limit', 120.0, 'double', 'seconds per LP solve',
        0.01, 1e6),
@@ -247,6 +258,8 @@ def spec_data(p: Mapping[str, Any], name: str = 'shaper') -> dict:
             'move': {'from': list(p['move.from']), 'to': list(p['move.to'])},
             'input_limit': p['input_limit'], 'constraints': constraints,
             'design': design}
+    if p.get('input_rate_limit'):
+        data['input_rate_limit'] = p['input_rate_limit']
     if p.get('uncertainty.parameter'):
         data['uncertainty'] = {'parameter': p['uncertainty.parameter'],
                                'low': p['uncertainty.low'],
@@ -292,6 +305,8 @@ def parameters_from_spec(data: Mapping[str, Any]) -> dict:
     out['move.from'] = [float(v) for v in data['move']['from']]
     out['move.to'] = [float(v) for v in data['move']['to']]
     out['input_limit'] = float(data['input_limit'])
+    if data.get('input_rate_limit') is not None:
+        out['input_rate_limit'] = float(data['input_rate_limit'])
     cons = data.get('constraints') or []
     for c in cons:
         if isinstance(c['limit'], (list, tuple)):

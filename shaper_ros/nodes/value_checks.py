@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from ..design import budget
 from ..design.errors import SpecError
-from ..design.options import LIMITS
+from ..design.options import LIMITS, SMOOTHING
 from ..design.spec import METHODS, SOLVERS
 from ..design.validators import at_most, integer, label, number
 
@@ -99,6 +99,17 @@ def _positive(key: str, value: Any) -> None:
     number(key, value, positive=True)
 
 
+def _rate_or_unset(key: str, value: Any) -> None:
+    # 0 is unset; else the spec's check of input_rate_limit
+    if number(key, value, minimum=0.0) != 0.0:
+        _magnitude(key, value)
+
+
+def _slack(key: str, value: Any) -> None:
+    if number(key, value, minimum=0.0) > 0.5:
+        raise SpecError(key, 'a relative slack in 0..0.5', value)
+
+
 def _magnitude(key: str, value: Any) -> None:
     number(key, value, positive=True,
            within=(budget.MIN_MAGNITUDE, budget.MAX_MAGNITUDE))
@@ -136,6 +147,7 @@ _CHECKS: dict[str, Callable[[str, Any], None]] = {
     'move.from': lambda k, v: _numbers(k, v, _N, nonempty=True),
     'move.to': lambda k, v: _numbers(k, v, _N, nonempty=True),
     'input_limit': _magnitude,
+    'input_rate_limit': _rate_or_unset,
     'constraints.names': _names,
     'constraints.outputs': lambda k, v: _numbers(
         k, v, budget.MAX_CONSTRAINTS * 2 * _N),
@@ -154,6 +166,8 @@ _CHECKS: dict[str, Callable[[str, Any], None]] = {
     'design.time_tolerance': _tolerance,
     'design.oversample': _integer(1, 64),
     'design.solver': _choice(SOLVERS),
+    'design.smoothing': _choice(SMOOTHING),
+    'design.smoothing_slack': _slack,
     'design.time_limit': _positive,
     'uncertainty.parameter': _parameter_name,
     'uncertainty.low': _nonnegative,

@@ -1,0 +1,386 @@
+"""
+Smoothing: the least total variation of the force at the final time found.
+
+Where a limit is active the LP's answer chatters between samples: the
+optimum is degenerate, and a simplex vertex picks one of many profiles.
+At the final time the search found, this stage solves one more LP over
+the same constraints, the design's rows as designed:
+
+- the force limit (and ``input_rate_limit``), the dynamics, the terminal
+  state, for ``robust`` the zero terminal sensitivities (the reach LP with
+  gamma fixed at 1);
+- for ``minimax`` the worst-case bound F found (held within
+  ``F_TOL``, relative) and every sampled plant's residual-energy polygons
+  and hard limits;
+- the output limits at every point the design imposed them, and, with
+  ``design.limits: continuous``, at every time: the same lazy
+  continuous-time loop as the design (:mod:`~shaper_ros.design.lazy`).
+
+and minimizes the total variation ``sum |w_(j+1) - w_j|`` of the force
+values (split ``w_(j+1) - w_j = p_j - q_j`` with ``p, q >= 0``, cost ``p +
+q``).  Above N = 1000 the force is held over groups of samples
+(:mod:`~shaper_ros.design.grid`): the variation is then over the group
+values, which is the profile's own (it changes only between groups), and
+the least among profiles held on those groups.
+
+The smoothed profile is verified and certified like the LP's
+(:func:`~shaper_ros.design.checks.verify_reach`,
+:func:`~shaper_ros.design.checks.verify_minimax`,
+:func:`~shaper_ros.design.checks.certify_limits`); one that fails, or an
+LP that does not solve, leaves the LP's (certified) profile in service
+with the reason in the report.  ``design.smoothing_slack`` lets the stage
+take tf (1 + slack) (time-optimal, robust) or F (1 + slack) (minimax).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+import time
+from typing import Mapping, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from .checks import certify_limits, verify_minimax, verify_reach
+from .force_profile import Profile
+from .formulation import DesignLP, reach_lp
+from .grid import final_steps, Grid
+from .lazy import PointSet, solve_lazy
+from .lp import INF, LinearProgram
+from .session import LPSession
+from .spec import DesignSpec
+
+# Minimax: F is held at F (1 + F_TOL) (or the slack): the LP's F is a
+# vertex the solver reaches to its tolerance.
+F_TOL = 1e-6
+# A change of the force larger than this fraction of input_limit is a
+# switch.
+SWITCH_TOL = 1e-6
+
+
+def total_variation(values: np.ndarray) -> float:
+    """Return ``sum |u(k+1) - u(k)|`` over the profile's samples (N)."""
+    return float(np.abs(np.diff(np.asarray(values, float))).sum())
+
+
+def switches(values: np.ndarray, input_limit: float) -> int:
+    """Return how many ``|u(k+1) - u(k)|`` exceed SWITCH_TOL input_limit."""
+    du = np.abs(np.diff(np.asarray(values, float)))
+    return int(np.count_nonzero(du > SWITCH_TOL * input_limit))
+
+
+@dataclass(frozen=True, eq=False)
+class Smoothed:
+    """
+    The outcome of the smoothing stage.
+
+    Attributes
+    ----------
+    profile : Profile or None
+        The smoothed profile, verified (and certified with continuous
+        limits); None when the LP's profile stays in service.
+    final_time : float
+        Its final time N Ts (s).
+    message : str
+        What was done, or why the LP's profile stays.
+    seconds : float
+        Wall time of the stage.
+    lp_solves : int
+        Solves and warm re-solves.
+    level : float or None
+        Minimax: the F the smoothed profile holds.
+
+    """
+
+    profile: Profile | None
+    final_time: float
+    message: str
+    seconds: float
+    lp_solves: int = 0
+    level: float | None = None
+
+
+def _tv_lp(dlp: DesignLP, bounds: Mapping[int, tuple[float, float]]
+           ) -> DesignLP:
+    """
+    Return the design LP with the total-variation objective.
+
+    Columns ``p, q >= 0`` (K - 1 each) and rows ``w_(j+1) - w_j - p_j + q_j
+    = 0`` are appended (every earlier column and row keeps its index);
+    the columns in ``bounds`` get those bounds, every other cost is zero.
+    """
+    lp = dlp.lp
+    nr, nv = lp.shape
+    w0 = dlp.inputs.start
+    m = dlp.grid.count - 1
+    j = np.arange(m)
+    rows = sp.csr_matrix(
+        (np.r_[np.ones(m), -np.ones(m), -np.ones(m), np.ones(m)],
+         (np.r_[j, j, j, j],
+          np.r_[w0 + j + 1, w0 + j, nv + j, nv + m + j])),
+        shape=(m, nv + 2 * m))
+    matrix = sp.vstack([sp.hstack([lp.matrix, sp.csc_matrix((nr, 2 * m))]),
+                        rows]).tocsc()
+    col_lower = np.r_[lp.col_lower, np.zeros(2 * m)]
+    col_upper = np.r_[lp.col_upper, np.full(2 * m, INF)]
+    for col, (lo, up) in bounds.items():
+        col_lower[col], col_upper[col] = lo, up
+    scale = 1.0 / max(m, 1)     # objective of order one
+    new = LinearProgram(
+        cost=np.r_[np.zeros(nv), np.full(2 * m, scale)], matrix=matrix,
+        row_lower=np.r_[lp.row_lower, np.zeros(m)],
+        row_upper=np.r_[lp.row_upper, np.zeros(m)],
+        col_lower=col_lower, col_upper=col_upper,
+        columns={**lp.columns, 'tv_up': slice(nv, nv + m),
+                 'tv_down': slice(nv + m, nv + 2 * m)},
+        rows={**lp.rows, 'tv': slice(nr, nr + m)})
+    return replace(dlp, lp=new)
+
+
+def _points_in(dlp: DesignLP) -> int:
+    """Return how many point groups the LP was built with."""
+    return sum(1 for name in dlp.lp.rows if name.startswith('points['))
+
+
+def _warm_basis(design, dlp: DesignLP, added: int):
+    """
+    Extend the design's final basis to the smoothing LP, or None.
+
+    The design's vertex stays a vertex: of each pair ``p_j, q_j`` the one
+    that carries ``w_(j+1) - w_j`` is basic, the new equality rows are
+    nonbasic, the rows of points the design's LP did not have are basic
+    (their slacks).  The basis is primal feasible (gamma >= 1 and F below
+    its level are allowed), so the simplex starts from the LP's answer.
+
+    Parameters
+    ----------
+    design : (basis, x) or None
+        The design's last basis and solution.
+    dlp : DesignLP
+        The smoothing LP (before the point rows).
+    added : int
+        Rows of point groups appended after it.
+
+    """
+    if design is None or design[0] is None:
+        return None
+    import highspy
+    basis, x = design
+    S = highspy.HighsBasisStatus
+    nr_tv, nv_tv = dlp.lp.shape
+    m = dlp.grid.count - 1
+    nr, nv = nr_tv - m, nv_tv - 2 * m
+    cols, rows = list(basis.col_status), list(basis.row_status)
+    if len(cols) != nv or not nr <= len(rows) <= nr + added:
+        return None
+    w = x[dlp.inputs]
+    up = np.diff(w) >= 0
+    new = highspy.HighsBasis()
+    new.col_status = cols + [S.kBasic if u else S.kLower for u in up] \
+        + [S.kLower if u else S.kBasic for u in up]
+    new.row_status = rows[:nr] + [S.kLower] * m + rows[nr:] \
+        + [S.kBasic] * (nr + added - len(rows))
+    new.valid = True
+    return new
+
+
+def _warm_options(dlp: DesignLP) -> tuple:
+    """
+    Return the HiGHS options of the first solve, from the design's vertex.
+
+    The primal simplex (the basis is primal feasible, the objective new).
+    Measured on the paper's designs at N = 500 and 2000 (shaper-bench):
+    Dantzig pricing and no scaling (the LP is scaled already: modal
+    coordinates) take the minimax LP in half the time; devex, and no
+    scaling with sensitivity states, are the faster on the reach LP.
+    """
+    if dlp.kind == 'minimax':
+        return (('simplex_strategy', 4),
+                ('simplex_primal_edge_weight_strategy', 0),
+                ('simplex_scale_strategy', 0))
+    sensitivities = dlp.blocks[0].model.n_sens > 0
+    return (('simplex_strategy', 4),
+            ('simplex_primal_edge_weight_strategy', 1)) + (
+        (('simplex_scale_strategy', 0),) if sensitivities else ())
+
+
+def _solve(spec: DesignSpec, dlp: DesignLP, points: PointSet, built: int,
+           models: Sequence, phase: str | None, design=None):
+    """
+    Solve the smoothing LP; impose the limits lazily in ``phase``.
+
+    The point groups from ``built`` on (found after the LP ``dlp`` was
+    built) are added first; ``design`` is the design's (basis, x) to start
+    from.  Returns (solution x or None, why not, solves).
+    """
+    session = LPSession(dlp.lp, replace(spec.design.solver_options(
+        crossover=True, prefer='simplex'), warm_options=_warm_options(dlp)))
+    tf = dlp.final_time
+    added = 0
+    for n, frac in points.groups[built:]:
+        count, i, j, v, lo, up = dlp.point_rows(spec, dlp.limits[n],
+                                                frac * tf)
+        session.add_rows(lo, up, i, j, v)
+        added += count
+    sol = session.solve(warm_basis=_warm_basis(design, dlp, added))
+    solves = 1
+    if sol.ok and phase is not None:
+        out = solve_lazy(spec, dlp, session, points, models, sol,
+                         continuous=phase == 'continuous')
+        solves += out.rounds
+        if out.solution.ok and not out.converged:
+            return None, (f'the {phase} limits still fail by '
+                          f'{out.excess:.2e} of a bound after {out.rounds} '
+                          'rounds of added points'), solves
+        sol = out.solution
+    if not sol.ok:
+        return None, f'smoothing LP: {sol.status}: {sol.message}', solves
+    return sol.x, '', solves
+
+
+def _outcome(spec: DesignSpec, raw: Profile, values, ts: float, why: str,
+             errors: Sequence[str], t0: float, solves: int,
+             level: float | None = None, note: str = '') -> Smoothed:
+    """Wrap a smoothing run: delivered if it solved, verified and helps."""
+    errors = [e for e in errors if e]
+    tv_raw = total_variation(raw.values)
+    if values is not None and not why and not errors:
+        tv = total_variation(values)
+        if tv <= tv_raw * (1 + 1e-9) + 1e-12 * spec.input_limit:
+            profile = Profile(ts, values)
+            return Smoothed(profile, profile.final_time,
+                            f'least total variation {tv:.6g} N (LP '
+                            f'{tv_raw:.6g} N){note}',
+                            time.perf_counter() - t0, solves, level)
+        why = f"the smoothed profile varies more ({tv:.6g} N) than the LP's"
+    if errors:
+        why = 'the smoothed profile failed verification: ' + '; '.join(
+            errors)
+    return Smoothed(None, raw.final_time, f'not delivered: {why}; the LP '
+                    'profile stays', time.perf_counter() - t0, solves, level)
+
+
+def smooth_reach(spec: DesignSpec, sens: Sequence[str], dlp: DesignLP,
+                 points: PointSet | None, raw: Profile,
+                 design=None) -> Smoothed:
+    """
+    Smooth a time-optimal or robust design at its final time.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The design's spec.
+    sens : sequence of str
+        The robust design's parameters (their terminal sensitivities stay
+        zero).
+    dlp : DesignLP
+        The reach LP of the final time found (feasible with gamma >= 1).
+    points : PointSet or None
+        The continuous-time points of the search at its last grid (None:
+        samples convention).
+    raw : Profile
+        The LP's profile at that final time.
+    design : (basis, x), optional
+        The last basis and solution of that LP: the smoothing starts there.
+
+    Returns
+    -------
+    Smoothed
+
+    """
+    t0 = time.perf_counter()
+    opts = spec.design
+    continuous = opts.limits == 'continuous'
+    points = PointSet(list(points.groups)) if points is not None \
+        else PointSet()
+    slack = opts.smoothing_slack
+    note = ''
+    if slack > 0:
+        grouped = dlp.grid.count < dlp.intervals
+        if opts.sample_time:
+            n = int(math.floor(dlp.intervals * (1 + slack) + 1e-9))
+            grid = Grid(dlp.sample_time, final_steps(
+                n, continuous, dlp.grid.count if grouped else None))
+        else:
+            grid = Grid(dlp.final_time * (1 + slack) / dlp.intervals,
+                        dlp.grid.steps)
+        dlp = reach_lp(spec, grid.final_time, grid.intervals, sens,
+                       grid=grid, points=points.for_lp(grid.final_time),
+                       margin=dlp.margin)
+        note = f' at tf = {grid.final_time:.6g} s (slack {slack:g})'
+        design = None
+    built = _points_in(dlp)
+    # gamma >= 1: the least variation has gamma = 1 (w / gamma varies
+    # less), and the design's answer is a feasible start
+    tv = _tv_lp(dlp, {dlp.scalar: (1.0, INF)})
+    models = [(*spec.plant.state_space(), spec.move.state('start'))]
+    x, why, solves = _solve(spec, tv, points, built, models,
+                            'continuous' if continuous else None, design)
+    values = None if x is None else tv.profile_values(x, 1.0 / x[tv.scalar])
+    errors = []
+    if values is not None and not why:
+        prof = Profile(tv.sample_time, values)
+        errors = [verify_reach(spec, prof, sens)['error']]
+        if continuous:
+            errors.append(certify_limits(spec, prof))
+    return _outcome(spec, raw, values, tv.sample_time, why, errors, t0,
+                    solves, note=note)
+
+
+def smooth_minimax(spec: DesignSpec, dlp: DesignLP, points: PointSet,
+                   samples: Sequence[Mapping[str, float]], F: float,
+                   raw: Profile, design=None) -> Smoothed:
+    """
+    Smooth a minimax design: least variation with the worst case held at F.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The minimax spec.
+    dlp : DesignLP
+        The minimax LP as built (its rows at every STRIDE-th sample).
+    points : PointSet
+        The points the design added (samples or continuous-time).
+    samples : sequence of mapping
+        The sampled parameter values.
+    F : float
+        The worst objective output the design found (fraction of its
+        limit).
+    raw : Profile
+        The LP's profile.
+    design : (basis, x), optional
+        The design's last basis and solution: the smoothing starts there.
+
+    Returns
+    -------
+    Smoothed
+        ``level`` is the F held: F (1 + max(F_TOL, smoothing_slack)).
+
+    """
+    t0 = time.perf_counter()
+    opts = spec.design
+    continuous = opts.limits == 'continuous'
+    level = F * (1 + max(F_TOL, opts.smoothing_slack))
+    points = PointSet(list(points.groups))
+    tv = _tv_lp(dlp, {dlp.scalar: (0.0, level)})
+    x0 = spec.move.state('start')
+    models = [(*spec.plant.state_space(v), x0) for v in samples]
+    x, why, solves = _solve(spec, tv, points, _points_in(dlp), models,
+                            'continuous' if continuous else 'samples',
+                            design)
+    values = None if x is None else tv.profile_values(x)
+    errors = []
+    if values is not None and not why:
+        prof = Profile(tv.sample_time, values)
+        levels = {c.name: (-level * c.bound, level * c.bound)
+                  for c in spec.constraints if c.objective}
+        errors = [verify_minimax(spec, prof, samples, level)]
+        if continuous:
+            errors.append(certify_limits(spec, prof, samples, levels))
+    return _outcome(spec, raw, values, tv.sample_time, why, errors, t0,
+                    solves, level, note=f' with F held at {level:.6g}')
+
+
+__all__ = ['F_TOL', 'SWITCH_TOL', 'Smoothed', 'total_variation', 'switches',
+           'smooth_reach', 'smooth_minimax']
