@@ -255,12 +255,13 @@ def test_foxglove_reads_both_bags(recorded, foxglove):
     for message in read_bag(recorded['b']):
         ours[message.topic] = ours.get(message.topic, 0) + 1
     assert cut['counts'] == ours
-    # chunks close at 0.25 s of age: every force sent more than 2 s before
-    # the kill is in (the rest of 2 s: the writer's lag on a busy machine)
-    before = {pub for _, pub, _ in a['/force']
-              if pub < recorded['t_kill'] - 2_000_000_000}
+    # chunks close at 0.25 s of age: every force sent from B's first one to
+    # 2 s before the kill is in (the rest of 2 s: the writer's lag on a busy
+    # machine; B may have subscribed a moment after A)
     in_b = {message.publish_time_ns for message in read_bag(recorded['b'])
             if message.topic == '/force'}
+    before = {pub for _, pub, _ in a['/force']
+              if min(in_b) <= pub < recorded['t_kill'] - 2_000_000_000}
     assert before and before <= in_b
 
 
@@ -407,15 +408,20 @@ def test_killed_recording_is_analyzable(recorded):
 def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
     a = read_with_mcap(recorded['a'])
     first = analyze(recorded['a']).maneuvers[0]
+    # at rest at 10 m: its states cannot be mistaken for another simulator's
+    # on the same domain (a node of an earlier test that outlived it)
     sim = start_node('shaper_ros.nodes.plant_simulator',
                      tmp_path / 'sim.log', '-p', f'publish_rate:={RATE}',
-                     '-p', 'command_timeout:=5.0')
+                     '-p', 'command_timeout:=5.0',
+                     '-p', 'initial_position:=[10.0, 10.0]')
     probe = Probe('probe_replay')
     states = probe.record(JointState, '/joint_states', 20000)
     replayed_forces = probe.record(Float64, '/force', 20000)
     try:
         with spinning(probe):
-            wait_for(lambda: states, 30, what='the fresh simulator')
+            wait_for(lambda: any(abs(m.position[0] - 10.0) < 5.0
+                                 for _, m, _ in list(states)), 30,
+                     what='the fresh simulator')
             probe.call(Trigger, '/plant_simulator/reset')
             t_reset = time.time_ns()
             # the first maneuver's forces, from 0.5 s before its start (or
@@ -453,9 +459,11 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
     stamps = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
                        for _, m, _ in states], np.int64)
     pos = np.array([m.position for _, m, _ in states])
-    keep = stamps > sent[0][0]
+    others = np.abs(pos[:, 0] - 10.0) > 5.0
+    print(f'{others.sum()} of {len(states)} joint_states from another node')
+    keep = (stamps > sent[0][0]) & ~others
     A, B = two_mass(k=first.plant_values['k1'])
-    X = stamped_states(A, B, np.zeros(4), sent[0][0] - 1,
+    X = stamped_states(A, B, np.r_[10.0, 10.0, 0.0, 0.0], sent[0][0] - 1,
                        [t for t, _ in sent], [v for _, v in sent],
                        stamps[keep])
     fresh = [f for f in replayed_forces if f[2]['source_timestamp'] > t_reset]
