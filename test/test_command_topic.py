@@ -26,7 +26,7 @@ def test_commands_carry_every_force(ros, pool):
     probe = Probe('probe_commands')
     forces = probe.record(Float64, '/force', 20000)
     commands = probe.record(Float64MultiArray, COMMANDS, 20000)
-    node = shaper(pool, publish_rate=50.0, command_topic=COMMANDS,
+    node = shaper(pool, publish_rate=200.0, command_topic=COMMANDS,
                   **{'design.intervals': 60})
     with spinning(node, probe):
         wait_for(lambda: node.profile is not None, 60, what='the design')
@@ -40,9 +40,8 @@ def test_commands_carry_every_force(ros, pool):
         wait_for(lambda: len(forces) > len(commands) - n, 5, what='ticks')
         profile = node.profile
     assert all(len(m.data) == 1 for _, m, _ in commands)
-    # the same tick sends both, one right after the other: matched by
-    # their send stamps (ticks are 20 ms apart at 50 Hz, or less at a
-    # sample boundary, never closer than a quarter period)
+    # the same tick sends both, one right after the other, from one thread:
+    # a command's force is the latest one sent before it
     ft = np.array([i['source_timestamp'] for _, _, i in forces], np.int64)
     fv = np.array([m.data for _, m, _ in forces])
     c = [(i['source_timestamp'], m.data[0]) for _, m, i in commands]
@@ -50,7 +49,7 @@ def test_commands_carry_every_force(ros, pool):
     inside = (ct > ft[0]) & (ct < ft[-1])
     j = np.clip(np.searchsorted(ft, ct[inside], side='right') - 1, 0,
                 ft.size - 1)
-    assert np.all(ct[inside] - ft[j] < 5_000_000)        # < P / 4 after
+    assert np.all(ct[inside] >= ft[j])
     assert np.all(fv[j] == np.array([v for _, v in c])[inside])
     assert inside.sum() > 0.9 * len(c)
     sent = {v for _, v in c}

@@ -163,8 +163,11 @@ def test_fuzz_parameters_of_the_shaper(ros):
                     assert result.reason, (name, value)
                     assert len(result.reason) <= 400
                     assert as_list(node.get_parameter(name).value) == before
-                    # rejected values leave the profile in service
-                    assert node.profile is old or redesign.done()
+                    # rejected values leave the profile in service: a new
+                    # one comes only from the redesign (installed a moment
+                    # before its answer reaches the probe)
+                    if node.profile is not old:
+                        wait_for(redesign.done, 30, what='the redesign answer')
             run()
             response = wait_for(lambda: redesign.done() and
                                 redesign.result(), 120,
