@@ -427,7 +427,8 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
             t_reset = time.time_ns()
             # the first maneuver's forces, from 0.5 s before its start (or
             # the bag's first message)
-            origin = min(m[0] for msgs in a.values() for m in msgs)
+            # shaper-replay counts --start from the first message it plays
+            origin = min(log for log, _, _ in a['/force'])
             t0 = max(first.start_ns - 500_000_000, origin)
             t1 = first.start_ns + int((first.final_time + 1.0) * 1e9)
             proc = subprocess.run(
