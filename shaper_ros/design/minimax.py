@@ -58,7 +58,8 @@ def minimax_grid(spec: DesignSpec) -> Grid:
     return Grid(ts, final_steps(N, opts.limits == 'continuous'))
 
 
-def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
+def minimax_design(spec: DesignSpec, say: Progress,
+                   samples: list[dict] | None = None) -> DesignResult:
     """
     Design the minimax profile: least worst-case output over the samples.
 
@@ -69,6 +70,9 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
         checked.
     say : callable
         Progress lines.
+    samples : list of dict, optional
+        The sampled parameter values ({name: value}); default the grid of
+        every uncertainty (:func:`parameter_samples`).
 
     Returns
     -------
@@ -82,7 +86,7 @@ def minimax_design(spec: DesignSpec, say: Progress) -> DesignResult:
     grid = minimax_grid(spec)
     tf = grid.final_time
     N = grid.intervals
-    samples = parameter_samples(spec)
+    samples = parameter_samples(spec) if samples is None else samples
     t_start = time.perf_counter()
     say(f'building the minimax LP: {len(samples)} sampled plants, '
         f'N = {N}, tf = {tf:.6g} s')
