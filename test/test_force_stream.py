@@ -175,3 +175,21 @@ def test_delivery_stats_summarize_the_ticks():
     assert stats.to_dict()['late_ms_max'] == pytest.approx(20.0)
     assert '20.000 ms (max, due at 0.500 s); 2 over 5 ms, 3 dropped' \
         in str(stats)
+
+
+def test_failing_ticks_are_reported_once_per_interval():
+    from shaper_ros.nodes.periodic import ThrottledReport
+    seen = []
+    report = ThrottledReport(seen.append, interval=3600.0)
+    report(RuntimeError('first'))
+    report(RuntimeError('second'))         # within the interval: dropped
+    assert [str(e) for e in seen] == ['first']
+
+    def broken(exc):
+        raise ValueError('the callback fails')
+
+    ThrottledReport(broken, 0.0)(RuntimeError('x'))     # must not raise
+    now = ThrottledReport(seen.append, 0.0)
+    now(RuntimeError('a'))
+    now(RuntimeError('b'))
+    assert [str(e) for e in seen] == ['first', 'a', 'b']

@@ -30,6 +30,8 @@ import threading
 import time
 from typing import Callable, Sequence
 
+from .periodic import ThrottledReport   # free of ROS, as is this module
+
 #: Ticks closer than this fraction of min(P, Ts) are one tick (rounding).
 MERGE = 1e-6
 #: A grid tick closer than this fraction of P before a boundary is skipped.
@@ -230,10 +232,9 @@ class ForceStream:
         self._publish = publish
         self._on_complete = on_complete
         self._alive = alive
-        self._on_error = on_error
         self._priority = int(priority)
         self.priority_note = ''
-        self._last_error = -math.inf
+        self._report = ThrottledReport(on_error, self.ERROR_INTERVAL)
         self._cv = threading.Condition()
         self._m: _Maneuver | None = None
         self._changed = False
@@ -350,7 +351,7 @@ class ForceStream:
                 try:
                     self._on_complete(*done)
                 except Exception as exc:  # noqa: B902 - reported, goes on
-                    self._call(self._on_error, exc)
+                    self._report(exc)
 
     def _send(self, value: float) -> bool:
         try:
@@ -359,10 +360,7 @@ class ForceStream:
             # the stream; rclpy raises once the context shuts down
             if not self._alive():
                 return False
-            now = time.monotonic()
-            if now - self._last_error >= self.ERROR_INTERVAL:
-                self._last_error = now
-                self._call(self._on_error, exc)
+            self._report(exc)
         return True
 
     @staticmethod

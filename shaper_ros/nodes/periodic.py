@@ -6,7 +6,31 @@ import threading
 import time
 from typing import Callable
 
-import rclpy
+
+class ThrottledReport:
+    """
+    Report a stream's failing ticks, at most once per ``interval`` seconds.
+
+    A stream thread must go on whatever its error callback does, so a
+    callback that raises is ignored, as are the failures in between.
+    """
+
+    def __init__(self, on_error: Callable[[Exception], None] | None,
+                 interval: float) -> None:
+        self._on_error = on_error
+        self._interval = interval
+        self._last = -float('inf')
+
+    def __call__(self, exc: Exception) -> None:
+        """Pass ``exc`` on unless one was passed on within the interval."""
+        now = time.monotonic()
+        if self._on_error is None or now - self._last < self._interval:
+            return
+        self._last = now
+        try:
+            self._on_error(exc)
+        except Exception:  # noqa: B902 - reporting must not end a stream
+            pass
 
 
 class PeriodicThread:
@@ -45,9 +69,11 @@ class PeriodicThread:
                  on_error: Callable[[Exception], None] | None = None
                  ) -> None:
         self._function = function
-        self._alive = alive or rclpy.ok
-        self._on_error = on_error
-        self._last_error = -float('inf')
+        if alive is None:
+            import rclpy        # here: the module itself is free of ROS
+            alive = rclpy.ok
+        self._alive = alive
+        self._report = ThrottledReport(on_error, self.ERROR_INTERVAL)
         self._period = 1.0 / rate
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name,
@@ -89,16 +115,6 @@ class PeriodicThread:
                 if not self._alive():
                     break
                 self._report(exc)
-
-    def _report(self, exc: Exception) -> None:
-        now = time.monotonic()
-        if self._on_error is not None and \
-                now - self._last_error >= self.ERROR_INTERVAL:
-            self._last_error = now
-            try:
-                self._on_error(exc)
-            except Exception:  # noqa: B902 - reporting must not end it
-                pass
 
 
 def run_at(thread: PeriodicThread | None, rate: float,
