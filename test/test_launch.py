@@ -58,7 +58,11 @@ def workspace(tmp_path_factory):
     assert built.returncode == 0, built.stdout[-3000:] + built.stderr[-3000:]
     assert (ws / 'install' / 'shaper_ros' / 'share' / 'shaper_ros' /
             'launch' / 'shaper.launch.py').is_file()
-    return ws / 'install'
+    yield ws / 'install'
+    # ros2 param/service start a daemon for this domain: stop it, so that
+    # no process of the tests outlives them
+    CLI.run(_sourced(ws / 'install', 'ros2 daemon stop'), _env(),
+            timeout=60)
 
 
 def _env() -> dict:
