@@ -494,6 +494,7 @@ def test_analyze_damaged_bag_reports_notes_in_text_and_json(tmp_path):
     (['--start', '-1'], '--start: expected seconds in 0..1e9, got -1.0'),
     (['--duration', 'inf'], '--duration: expected seconds in 0..1e9, got inf'),
     (['--wait', '1e300'], '--wait: expected seconds in 0..1e9, got 1e+300'),
+    (['--subscribers', '-1'], '--subscribers: expected 0..1000, got -1'),
     (['--topics', 'nothere'], "--topics: not in the bag: ['/nothere'] (it has ['/f'])"),
 ])
 def test_replay_bad_usage_is_exit_2(tmp_path, args, line):

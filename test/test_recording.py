@@ -426,7 +426,8 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
             probe.call(Trigger, '/plant_simulator/reset')
             t_reset = time.time_ns()
             # the first maneuver's forces, from 0.5 s before its start (or
-            # the bag's first message)
+            # the bag's first message), once the simulator and the probe
+            # both hear the replay (forces sent before would miss one)
             # shaper-replay counts --start from the first message it plays
             origin = min(log for log, _, _ in a['/force'])
             t0 = max(first.start_ns - 500_000_000, origin)
@@ -435,7 +436,7 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
                 [sys.executable, '-m', 'shaper_ros.cli.replay',
                  str(recorded['a']), '--topics', 'force', '--start',
                  str((t0 - origin) * 1e-9), '--duration',
-                 str((t1 - t0) * 1e-9), '--quiet'],
+                 str((t1 - t0) * 1e-9), '--subscribers', '2', '--quiet'],
                 capture_output=True, text=True, timeout=120)
             assert proc.returncode == 0, proc.stderr
             # a state received after the replay ended: the earlier ones
@@ -472,7 +473,8 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
     print(f'simulator: {tally}; the probe saw {len(sent)} replayed forces')
     if integrated != len(sent):
         pytest.skip(f'the simulator integrated {integrated} forces, the '
-                    f'replay sent {len(sent)}: another publisher on force')
+                    f'probe saw {len(sent)} replayed: another publisher on '
+                    'force, or a subscriber that matched late')
     stamps = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
                        for _, m, _ in states], np.int64)
     pos = np.array([m.position for _, m, _ in states])

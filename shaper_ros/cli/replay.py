@@ -38,6 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--wait', type=float, default=5.0,
                    help='wait up to this many seconds for every topic to have '
                         'a subscriber before playing (default 5)')
+    p.add_argument('--subscribers', type=int, default=1,
+                   help='subscribers every topic must have before playing '
+                        '(up to --wait s; default 1): the simulator and a '
+                        'recorder are 2')
     p.add_argument('--quiet', action='store_true')
     return p
 
@@ -48,6 +52,8 @@ def _bad_option(args) -> str | None:
         return value is None or (math.isfinite(value) and low <= value <= 1e9)
     if not (fine(args.rate) and args.rate > 0):
         return f'--rate: expected a positive factor, got {args.rate}'
+    if not 0 <= args.subscribers <= 1000:
+        return f'--subscribers: expected 0..1000, got {args.subscribers}'
     for name in ('start', 'duration', 'wait'):
         if not fine(getattr(args, name)):
             return (f'--{name}: expected seconds in 0..1e9, got '
@@ -128,15 +134,19 @@ def main(argv=None) -> int:
             for topic, (cls, qos) in playable.items()}
     say(f'playing {len(messages)} messages on {sorted(pubs)} at x{args.rate:g}')
     try:
-        # messages sent before a subscriber has matched are lost (volatile
-        # topics): wait for one on every topic
+        # messages sent before a subscriber has matched are lost to it
+        # (volatile topics): wait for them on every topic
         deadline = time.monotonic() + args.wait
-        while time.monotonic() < deadline and not all(
-                p.get_subscription_count() for p in pubs.values()):
+
+        def lonely() -> list:
+            return [t for t, p in pubs.items()
+                    if p.get_subscription_count() < args.subscribers]
+
+        while time.monotonic() < deadline and lonely():
             time.sleep(0.05)
-        lonely = [t for t, p in pubs.items() if not p.get_subscription_count()]
-        if lonely:
-            say(f'no subscriber yet on {lonely}; playing anyway')
+        if lonely():
+            say(f'fewer than {args.subscribers} subscriber(s) on '
+                f'{lonely()} after {args.wait:g} s; playing anyway')
         time.sleep(0.3)                     # the match completes both ways
         while True:
             t0_bag = messages[0].log_time_ns
