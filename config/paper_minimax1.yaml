@@ -21,4 +21,6 @@ design:
   final_time: 6.60575      # N Ts of config/paper_robust.yaml at N = 500
   energy_tolerance: 0.03
   pseudo_spring: 0.7
-uncertainty: {parameter: k1, low: 0.7, high: 1.3, samples: 5}
+  rigid_body: pseudo_spring  # the paper's polygon on the rigid-body mode
+uncertainty: {parameter: k1, low: 0.7, high: 1.3, samples: 5,
+              adaptive: false}   # the paper's fixed samples

@@ -31,8 +31,12 @@ BENCHMARK = {
 # The printed eps = 0.0005 of minimax 2 makes the LP infeasible (the
 # smallest feasible eps is about 0.0044); 0.005 reproduces the published
 # residual energy.
-MINIMAX1 = {'energy_tolerance': 0.03, 'pseudo_spring': 0.7}
-MINIMAX2 = {'energy_tolerance': 0.005, 'pseudo_spring': 0.7}
+# The paper holds the rigid-body mode in the pseudo-spring energy polygon
+# (not at rest: design.rigid_body: at_rest is the project's default).
+MINIMAX1 = {'energy_tolerance': 0.03, 'pseudo_spring': 0.7,
+            'rigid_body': 'pseudo_spring'}
+MINIMAX2 = {'energy_tolerance': 0.005, 'pseudo_spring': 0.7,
+            'rigid_body': 'pseudo_spring'}
 MINIMAX2_PRINTED_EPS = 0.0005
 MINIMAX2_TIME_FACTOR = 1.2
 
@@ -87,12 +91,16 @@ def benchmark_data(method: str = 'time_optimal', name: str | None = None,
     The limits hold at the samples, as in the paper (``design.limits:
     samples``), and the profile is post-processed as the paper does, by
     the coasting force on active-limit arcs (``design.smoothing: coast``),
+    and minimax samples the fixed grid (``uncertainty.adaptive: false``),
     unless ``design`` says otherwise; BENCHMARK itself (the shaper node's
     defaults) keeps the default continuous-time limits and smoothing.
     """
     data = copy.deepcopy(BENCHMARK)
     data['design'].update({'method': method, 'limits': 'samples',
                            'smoothing': 'coast', **design})
+    if method == 'minimax':
+        # the paper's fixed samples, not the adaptive ones
+        data['uncertainty']['adaptive'] = False
     data['name'] = name or {'time_optimal': 'paper_nonrobust',
                             'robust': 'paper_robust',
                             'minimax': 'paper_minimax'}[method]

@@ -299,8 +299,9 @@ def plot_range_check(result, path: str | Path) -> Path | None:
     Per uncertain parameter: each output's continuous-time peak at the
     plants the range check simulated (points) and its certified bound on
     every interval (steps), as fractions of its limit; below, the residual energy at
-    tf the same way.  The design's samples (minimax) or the nominal value
-    are marked.
+    tf the same way.  The samples the design used (``samples_used``: for
+    an adaptive minimax those it added too) or the nominal value are
+    marked.  Over a box of several parameters, :func:`_plot_box`.
 
     Parameters
     ----------
@@ -316,19 +317,22 @@ def plot_range_check(result, path: str | Path) -> Path | None:
 
     """
     from .design.minimax import parameter_samples
-    curves = result.to_dict().get('range_check', {}).get('curves')
+    report = result.to_dict()
+    curves = report.get('range_check', {}).get('curves')
+    spec = result.spec
+    used = report.get('samples_used') or (
+        parameter_samples(spec) if spec.design.method == 'minimax' else [])
+    if report.get('range_check', {}).get('box'):
+        return _plot_box(result, report['range_check']['box'], used, path)
     if not curves:
         return None
     plt = _pyplot()
-    spec = result.spec
     fig, axes = plt.subplots(2, len(curves), figsize=(7 * len(curves), 7),
                              squeeze=False)
     for j, cv in enumerate(curves):
         name = cv['parameter']
-        if spec.design.method == 'minimax':
-            marks = sorted({s[name] for s in parameter_samples(spec)})
-        else:
-            marks = [spec.plant.parameter(name).nominal]
+        marks = sorted({s[name] for s in used}) or [
+            spec.plant.parameter(name).nominal]
         edges = np.asarray(cv['edges'])
         top, bottom = axes[0, j], axes[1, j]
         for c in spec.constraints:
@@ -355,6 +359,49 @@ def plot_range_check(result, path: str | Path) -> Path | None:
                 ax.axvline(m, color='0.6', lw=0.8, ls=':')
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def _plot_box(result, box: dict, used: list, path: str | Path) -> Path:
+    """
+    Plot the worst case over a box of two or more parameters.
+
+    Over the first two parameters: the plants the range check simulated,
+    coloured by the worst output over its limit (left) and the residual
+    energy (right); the design's samples as crosses, the worst point
+    found as a star.
+    """
+    plt = _pyplot()
+    spec = result.spec
+    names = box['parameters']
+    pts = np.asarray(box['points'], float).reshape(-1, len(names))
+    worst = np.max([np.asarray(box['peaks'][c.name]) / c.bound
+                    for c in spec.constraints], axis=0) \
+        if spec.constraints else np.zeros(len(pts))
+    energy = np.maximum(np.asarray(box['residual_energy']), 1e-300)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), squeeze=False)
+    for ax, values, label in ((axes[0, 0], worst,
+                               'max over [0, tf] |output| / its limit'),
+                              (axes[0, 1], energy,
+                               'residual energy at tf (J)')):
+        sc = ax.scatter(pts[:, 0], pts[:, 1], c=values, s=14,
+                        cmap='viridis')
+        fig.colorbar(sc, ax=ax, label=label)
+        if used:
+            ax.plot([s[names[0]] for s in used], [s[names[1]] for s in used],
+                    'x', color='red', ms=7, label='samples')
+        i = int(np.argmax(values))
+        ax.plot(pts[i, 0], pts[i, 1], '*', color='white', mec='black',
+                ms=14, label=f'worst found {values[i]:.4g}')
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        ax.legend(fontsize=8)
+    box_names = ' x '.join(names)
+    fig.suptitle(f'{spec.name}: worst case over {box_names}'
+                 + ('' if box['certified'] else ' (not certified)'))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

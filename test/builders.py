@@ -411,6 +411,80 @@ def unconstrained_time_optimal(guess=(1.0, 2.1, 3.2, 4.2)):
     return sol
 
 
+def minimax_modes_lp(final_time, intervals, ks, delta, eps=None,
+                     rigid='at_rest', pseudo_spring=0.7, L=DEFLECTION,
+                     target=TARGET):
+    """
+    Condensed LP of the minimax modes for the benchmark, with linprog.
+
+    Variables ``[u_1 .. u_N, e]``.  For every sampled stiffness k:
+    ``|L x(j)| <= delta`` at the samples 1..N (Eq. 12's Toeplitz rows), and
+    the residual energy of the flexible mode inside the paper's polygon
+    ``|a +- b| <= e`` (Eqs. 43-47); the rigid-body mode either ends at the
+    target at rest (``rigid='at_rest'``: ``eta = eta_f``, ``etadot = 0``,
+    rows for every k) or sits in the polygon with ``omega^2 = kp``
+    (``'pseudo_spring'``).  ``|u| <= 1``, rest start at the origin.
+
+    Parameters
+    ----------
+    final_time : float
+        N Ts (s).
+    intervals : int
+        N.
+    ks : sequence of float
+        Sampled stiffnesses.
+    delta : float
+        Bound of |L x| (m).
+    eps : float or None
+        Given eps (feasibility LP, e fixed, zero cost); None: minimize e.
+    rigid : str
+        ``at_rest`` or ``pseudo_spring``.
+    pseudo_spring : float
+        kp of the rigid mode.
+    L, target : ndarray
+        Output row and rest state at tf.
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        status 0 feasible (``fun`` the least e when ``eps`` is None), 2
+        infeasible.
+
+    """
+    N = intervals
+    M = np.eye(2)
+    rows, upper, eq_rows, eq_rhs = [], [], [], []
+    for k in ks:
+        A, B = two_mass(k=k)
+        A_end, T = condensed_matrices(final_time, N, A, B, L)
+        for sign in (1.0, -1.0):
+            rows.append(np.hstack([sign * T, np.zeros((N, 1))]))
+            upper.append(np.full(N, delta))
+        lam, V = scipy.linalg.eigh(np.array([[k, -k], [-k, k]]), M)
+        rigid_mode = lam <= 1e-9 * lam.max()
+        W = V.T @ M
+        for i in range(2):
+            if rigid_mode[i] and rigid == 'at_rest':
+                eq_rows += [np.r_[W[i] @ A_end[:2], 0.0],
+                            np.r_[W[i] @ A_end[2:], 0.0]]
+                eq_rhs += [W[i] @ target[:2], 0.0]
+                continue
+            w = np.sqrt((pseudo_spring if rigid_mode[i] else lam[i]) / 2.0)
+            a = W[i] @ A_end[2:] / np.sqrt(2.0)
+            b = w * (W[i] @ A_end[:2])
+            b_f = w * (W[i] @ target[:2])
+            for sa, sb in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                rows.append(np.r_[sa * a + sb * b, -1.0][None, :])
+                upper.append([sb * b_f])
+    e_bounds = (0.0, None) if eps is None else (eps, eps)
+    return scipy.optimize.linprog(
+        np.r_[np.zeros(N), 1.0 if eps is None else 0.0],
+        A_ub=np.vstack(rows), b_ub=np.concatenate(upper),
+        A_eq=np.array(eq_rows) if eq_rows else None,
+        b_eq=np.array(eq_rhs) if eq_rhs else None,
+        bounds=[(-1.0, 1.0)] * N + [e_bounds], method='highs')
+
+
 # -- mode energies for the minimax checks -----------------------------------------
 def mode_energy_terms(M, K, state, q_target, pseudo_spring):
     """
@@ -509,3 +583,47 @@ def least_variation(N, u_max, A_eq, b_eq, A_ub=None, b_ub=None,
         cost, A_ub=np.vstack(ub) if ub else None,
         b_ub=np.concatenate(bub) if bub else None, A_eq=np.vstack(eq),
         b_eq=np.concatenate(beq), bounds=bounds, method='highs')
+
+
+def chain_sweep(plant, rows, target, u, dt, points, substeps=16):
+    """
+    Peaks of outputs over [0, tf] and E(tf) of a chain plant, per point.
+
+    Parameters
+    ----------
+    plant : dict
+        A spec's chain ``plant`` section (masses, springs, dampers,
+        force_on).
+    rows : array, shape (p, 2n)
+        Output rows.
+    target : array, shape (n,)
+        Rest position at tf (m).
+    u, dt :
+        The profile: force held on each interval (N), Ts (s).
+    points : list of dict
+        Parameter values ``{'k2': .., 'c1': ..}`` overriding the chain's.
+    substeps : int
+        Points per interval of the dense evaluation.
+
+    Returns
+    -------
+    peaks : ndarray, shape (P, p)
+    energy : ndarray, shape (P,)
+
+    """
+    n = len(plant['masses'])
+    D = np.eye(n)[plant.get('force_on', 1) - 1]
+    rows = np.atleast_2d(np.asarray(rows, float))
+    peaks, energy = [], []
+    for point in points:
+        springs = list(plant.get('springs', []))
+        dampers = list(plant.get('dampers', []))
+        for name, value in point.items():
+            links = springs if name[0] == 'k' else dampers
+            links[int(name[1:]) - 1] = value
+        M, C, K = chain_matrices(plant['masses'], springs, dampers)
+        A, B = second_order(M, C, K, D)
+        _, X, _ = fine_states(A, B, u, dt, np.zeros(2 * n), substeps)
+        peaks.append(np.abs(X @ rows.T).max(axis=0))
+        energy.append(mechanical_energy(X[-1], M, K, np.asarray(target)))
+    return np.array(peaks), np.array(energy)

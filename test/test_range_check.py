@@ -111,7 +111,7 @@ def three_mass_wide(three_mass_data, three_mass_robust):
     data['design'] = {'method': 'minimax', 'intervals': 400,
                       'final_time': three_mass_robust.final_time}
     data['uncertainty'] = {'parameter': 'k2', 'low': 1.0, 'high': 5.0,
-                           'samples': 2}
+                           'samples': 2, 'adaptive': False}
     result = design_profile(spec_from_dict(data))
     assert result.ok, result.message
     return result
@@ -205,18 +205,18 @@ def test_three_mass_robust_over_its_own_range(three_mass_robust,
 
 
 def test_several_parameters_one_at_a_time(three_mass_data):
+    # the report covers the box (test_adaptive_minimax.py sweeps it);
+    # range_check still runs along one parameter, the others nominal
     data = dict(three_mass_data)
     data['design'] = {'method': 'robust', 'intervals': 200}
     data['uncertainty'] = [{'parameter': 'k2', 'low': 2.4, 'high': 3.6},
                            {'parameter': 'c1', 'low': 0.04, 'high': 0.12}]
     r = design_profile(spec_from_dict(data))
     report = r.to_dict()
-    assert report['range_check']['parameters'] == \
-        'each over its range, the others nominal'
+    assert report['range_check']['parameters'] == ['k2', 'c1']
     assert set(report['worst_case_parameter']) == {'k2', 'c1'}
-    curves = report['range_check']['curves']
-    assert [cv['parameter'] for cv in curves] == ['k2', 'c1']
-    assert report['range_points'] == sum(len(cv['points']) for cv in curves)
+    box = report['range_check']['box']
+    assert report['range_points'] == len(box['points'])
     # along c1 (k2 nominal) the bound covers the test's own sweep
     c1s = np.linspace(0.04, 0.12, 41)
     fine, energy = _chain_sweep(data, r.profile, c1s, c1=True)

@@ -237,6 +237,11 @@ def verify_reach(spec: DesignSpec, profile: Profile,
     return out
 
 
+# Minimax with design.rigid_body: at_rest: the rigid body ends within this
+# fraction of the move of the target, its speed times tf likewise.
+REST_TOL = 1e-6
+
+
 def verify_minimax(spec: DesignSpec, profile: Profile,
                    samples: Sequence[Mapping[str, float]], F: float) -> str:
     """
@@ -285,6 +290,18 @@ def verify_minimax(spec: DesignSpec, profile: Profile,
         if np.sqrt(energy.max()) > opts.energy_tolerance * (1 + 1e-4):
             errors.append(f'mode energy sqrt {np.sqrt(energy.max()):.4g} > '
                           f'eps at {values}')
+        if opts.rigid_body == 'at_rest' and modes.rigid.any():
+            # the rigid body at the target at rest: errors relative to the
+            # move and to its mean speed
+            size = max(float(np.abs(Vinv @ (spec.move.end
+                                            - spec.move.start)).max()),
+                       1e-300)
+            off = max(float(np.abs(eta[modes.rigid]).max()),
+                      float(np.abs(etad[modes.rigid]).max())
+                      * profile.final_time)
+            if off > REST_TOL * size:
+                errors.append(f'rigid body not at rest at the target '
+                              f'({off / size:.2e} of the move) at {values}')
     if np.abs(profile.values).max() > spec.input_limit * (1 + 1e-9):
         errors.append('force above input_limit')
     errors.append(rate_excess(spec, profile))

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .adaptive import minimax_over_range
 from .checks import beyond_precision, limits_at_rest, unreachable
 from .errors import cut, SpecError
-from .minimax import minimax_design
+from .minimax_modes import design_minimax
 from .range_check import with_range_check
 from .result import DesignResult, Progress
 from .spec import DesignSpec
@@ -58,7 +59,10 @@ def design_profile(spec: DesignSpec, progress: Progress | None = None
             return DesignResult(status='numerical_error', message=trouble,
                                 method=spec.design.method, spec=spec)
         if spec.design.method == 'minimax':
-            return with_range_check(minimax_design(spec, say), say)
+            # adaptive samples (or the fixed ones), range-checked
+            return minimax_over_range(
+                spec, say, lambda s, samples: design_minimax(s, say,
+                                                             samples))
         return with_range_check(time_optimal_design(spec, say), say)
     except SpecError:
         raise

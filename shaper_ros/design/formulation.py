@@ -24,6 +24,7 @@ from .grid import Grid
 from .lp import INF, LinearProgram, LPBuilder
 from .modal import block_model, input_scale
 from .spec import DesignSpec, OutputLimit
+from .terminal import add_energy_polygon, add_rest_rows, same_rigid
 
 
 @dataclass(frozen=True)
@@ -317,7 +318,8 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
                samples: Sequence[Mapping[str, float]],
                relax: bool = False, *, grid: Grid | None = None,
                points: Sequence[tuple[int, np.ndarray]] = (),
-               margin: float = 0.0, stride: int = 1) -> DesignLP:
+               margin: float = 0.0, stride: int = 1,
+               minimize: str = 'output') -> DesignLP:
     """
     Build the minimax LP (Eqs. 28-52) at a fixed final time.
 
@@ -356,11 +358,22 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         Limit rows at every ``stride``-th breakpoint only (the others are
         added where needed, :mod:`~shaper_ros.design.lazy`): F is in every
         objective row, a dense column that slows the solvers.
+    minimize : str
+        ``output``: as above; ``energy``: F fixed at 1 (the objective
+        outputs within their bounds) and ``min E``, the polygons' radius
+        ``E eps``; ``scale``: ``min F`` with the radius ``F eps`` too (F
+        <= 1 iff tf is feasible for ``design.minimize: time``).  Not with
+        ``relax``.
+
+    With ``design.rigid_body: at_rest`` the rigid-body modes end at the
+    target at rest (equality rows, once when every sample shares them)
+    instead of in their polygons.
 
     Returns
     -------
     DesignLP
-        ``scalar`` is the column of F (of s with ``relax``).
+        ``scalar`` is the column of F (of s with ``relax``, of E with
+        ``energy``).
 
     """
     grid = grid or Grid.uniform(final_time, intervals)
@@ -368,9 +381,14 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
     b = LPBuilder()
     w = b.add_columns('u', grid.count, -spec.input_limit / scale,
                       spec.input_limit / scale)
-    F = b.add_columns('F', 1, 0.0, INF, cost=0.0 if relax else 1.0).start
+    energy = minimize == 'energy'
+    F = b.add_columns('F', 1, float(energy), 1.0 if energy else INF,
+                      cost=0.0 if relax or energy else 1.0).start
     slack = b.add_columns('relax', 1, 0.0, INF, cost=1.0).start if relax \
         else None
+    E = b.add_columns('E', 1, 0.0, INF, cost=1.0).start if energy else \
+        None
+    radius = {'energy': E, 'scale': F}.get(minimize, slack)
     _add_rate_rows(b, spec, grid, w, scale)
     blocks = []
     which = []
@@ -381,61 +399,18 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
             which.append(LimitRows(s, i, F, True) if c.objective
                          else LimitRows(s, i, slack))
     _add_limits(b, spec, blocks, grid, w, which, points, margin, stride)
+    at_rest = spec.design.rigid_body == 'at_rest'
     for s, block in enumerate(blocks):
-        _add_energy_polygon(b, spec, block, grid.count, f'sample{s}', slack)
+        add_energy_polygon(b, spec, block, f'sample{s}', radius,
+                           relative=minimize == 'output')
+        if at_rest and (s == 0 or not same_rigid(blocks[0], block)):
+            add_rest_rows(b, block, f'sample{s}')
+    scalar = {'energy': E, 'output': slack}.get(minimize, F)
     return DesignLP(lp=b.build(), blocks=tuple(blocks), inputs=w,
-                    scalar=F if slack is None else slack, grid=grid,
+                    scalar=F if scalar is None else scalar, grid=grid,
                     kind='minimax-relaxed' if relax else 'minimax',
                     limits=tuple(which), margin=margin, stride=stride,
                     input_scale=scale)
-
-
-def _add_energy_polygon(b: LPBuilder, spec: DesignSpec, block: Block, K: int,
-                        name: str, relax: int | None = None) -> None:
-    """
-    Residual-energy polygon of every mode at tf (Eqs. 42-47).
-
-    Mode i's residual energy is ``a^2 + b^2`` with ``a = etadot/sqrt 2`` and
-    ``b = omega (eta - eta_f)/sqrt 2`` (``omega^2 = kp`` for rigid modes).
-    The circle ``sqrt(a^2 + b^2) <= eps`` is replaced by the inscribed
-    regular polygon with vertices at radius eps on the axes; for four sides
-    this is the paper's ``|a +- b| <= eps``.  With ``relax`` the radius is
-    ``eps (1 + s)``.  Rows are in units of eps.
-    """
-    opts = spec.design
-    co = block.model.coords
-    n = co.frequencies.size
-    eps = opts.energy_tolerance
-    sides = opts.polygon_sides
-    phi = (2 * np.arange(sides) + 1) * np.pi / sides
-    end = int(block.node_column(block.nodes.size - 1))
-    target = block.model.target
-    ri, ci, vi, upper = [], [], [], []
-    row = 0
-    radius = np.cos(np.pi / sides)
-    for mode in range(n):
-        if co.rigid[mode]:
-            omega = np.sqrt(opts.pseudo_spring)
-            a_per_z = co.length / co.time / np.sqrt(2)
-        else:
-            omega = co.frequencies[mode]
-            a_per_z = co.length * omega / np.sqrt(2)
-        b_per_z = co.length * omega / np.sqrt(2)
-        for ph in phi:
-            # cos(ph) a + sin(ph) b <= eps cos(pi/sides), divided by eps:
-            # the coefficients stay of order one whatever eps is
-            ca = np.cos(ph) * a_per_z / eps
-            cb = np.sin(ph) * b_per_z / eps
-            ri += [row, row]
-            ci += [end + n + mode, end + mode]
-            vi += [ca, cb]
-            if relax is not None:
-                ri.append(row)
-                ci.append(relax)
-                vi.append(-radius)
-            upper.append(radius + cb * target[mode])
-            row += 1
-    b.add_rows(f'energy[{name}]', row, ri, ci, vi, -INF, np.array(upper))
 
 
 __all__ = ['DesignLP', 'LimitRows', 'limit_margins', 'reach_lp',

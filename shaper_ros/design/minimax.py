@@ -19,18 +19,19 @@ from __future__ import annotations
 
 import itertools
 import time
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
 from .checks import certify_limits, verify_minimax
 from .evaluate import evaluate, Evaluation
 from .force_profile import Profile
-from .formulation import minimax_lp
+from .formulation import DesignLP, minimax_lp
 from .grid import final_steps, Grid
 from .lazy import MARGIN, PointSet, solve_lazy
-from .lp import solve_lp
+from .lp import LPSolution, solve_lp
 from .result import (DesignResult, finish_design, Progress, SearchPoint,
-                     smoothing_mode, solve_totals)
+                     smoothing_mode, solve_totals, SolveLog)
 from .session import LPSession
 from .smoothing import smooth_minimax
 from .spec import DesignSpec
@@ -97,35 +98,11 @@ def minimax_design(spec: DesignSpec, say: Progress,
     say(f'solving {dlp.lp.summary()}')
     session = LPSession(dlp.lp, opts.solver_options(crossover=True),
                         confirm=False)
-    sol = session.solve()
-    log = [(SearchPoint(N, tf, float('nan'), time.perf_counter() - t_start,
-                        sol.algorithm), sol)]
-    x0 = spec.move.state('start')
-    models = [(*spec.plant.state_space(v), x0) for v in samples]
-    notes = []
-    # the rows left out are added where the profile exceeds its level: at
-    # the samples (the paper's convention) or between them
-    for phase in ('continuous',) if continuous else ('samples',):
-        if not sol.ok:
-            break
-        say(f'limits at every {"time" if phase == "continuous" else "sample"}'
-            ' of every sampled plant')
-        out = solve_lazy(spec, dlp, session, points, models, sol,
-                         continuous=phase == 'continuous')
-        log.append((SearchPoint(N, tf, float('nan'), out.lp_seconds,
-                                f'warm (+{out.added} {phase} points, '
-                                f'{out.rounds} re-solves)'), out.solution))
-        sol = out.solution
-        if sol.ok and not out.converged:
-            what = 'continuous-time limits' if phase == 'continuous' \
-                else 'limits at the samples'
-            return _failure(spec, 'numerical_error',
-                            f'the {what} still fail by {out.excess:.2e} of '
-                            f'a bound after {out.rounds} rounds of added '
-                            'points', log, t_start, dlp)
-        notes.append(f'{out.added} {phase} points in {out.rounds} '
-                     're-solves')
-    note = '; ' + ', '.join(notes) if notes else ''
+    log: SolveLog = []
+    sol, note, trouble = solve_minimax_lp(spec, dlp, session, samples,
+                                          points, log, say)
+    if trouble:
+        return _failure(spec, 'numerical_error', trouble, log, t_start, dlp)
     solve_seconds = time.perf_counter() - t_start
     if not sol.ok and sol.status != 'time_limit':
         return _settle(spec, sol, log, t_start, dlp, samples, grid, points,
@@ -177,6 +154,78 @@ def minimax_design(spec: DesignSpec, say: Progress,
                          smoothed=smoothed)
 
 
+def solve_minimax_lp(spec: DesignSpec, dlp: DesignLP, session: LPSession,
+                     samples: Sequence[Mapping[str, float]],
+                     points: PointSet, log: SolveLog, say: Progress,
+                     stop: Callable[[LPSolution], bool] = lambda s: False,
+                     warm_basis=None) -> tuple[LPSolution, str, str]:
+    """
+    Solve a minimax LP with its limits at every sample or every time.
+
+    The rows left out (every STRIDE-th sample only; between the samples)
+    are added where the profile exceeds its level on a sampled plant, and
+    the LP solved again warm (:func:`~shaper_ros.design.lazy.solve_lazy`).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        The minimax spec.
+    dlp : DesignLP
+        The LP ``session`` holds.
+    session : LPSession
+        Not solved yet.
+    samples : sequence of mapping
+        The sampled parameter values of ``dlp``'s blocks.
+    points : PointSet
+        Receives the points added.
+    log : SolveLog
+        Receives the solves.
+    say : callable
+        Progress lines.
+    stop : callable
+        ``stop(solution)`` True ends the loop early.
+    warm_basis : optional
+        HiGHS basis the first solve starts from.
+
+    Returns
+    -------
+    solution : LPSolution
+        The last solve.
+    note : str
+        The points added ('' or starting with ``; ``).
+    trouble : str
+        Why the limits could not be held ('' when they are).
+
+    """
+    t0 = time.perf_counter()
+    N, tf = dlp.intervals, dlp.final_time
+    continuous = spec.design.limits == 'continuous'
+    sol = session.solve(warm_basis=warm_basis)
+    log.append((SearchPoint(N, tf, float('nan'), time.perf_counter() - t0,
+                            sol.algorithm), sol))
+    if not sol.ok or stop(sol):
+        return sol, '', ''
+    x0 = spec.move.state('start')
+    models = [(*spec.plant.state_space(v), x0) for v in samples]
+    # the rows left out are added where the profile exceeds its level: at
+    # the samples (the paper's convention) or between them
+    phase = 'continuous' if continuous else 'samples'
+    say(f'limits at every {"time" if continuous else "sample"} of every '
+        'sampled plant')
+    out = solve_lazy(spec, dlp, session, points, models, sol,
+                     stop=stop, continuous=continuous)
+    log.append((SearchPoint(N, tf, float('nan'), out.lp_seconds,
+                            f'warm (+{out.added} {phase} points, '
+                            f'{out.rounds} re-solves)'), out.solution))
+    sol = out.solution
+    if sol.ok and not out.converged and not stop(sol):
+        what = 'continuous-time limits' if continuous \
+            else 'limits at the samples'
+        return sol, '', (f'the {what} still fail by {out.excess:.2e} of a '
+                         f'bound after {out.rounds} rounds of added points')
+    return sol, f'; {out.added} {phase} points in {out.rounds} re-solves', ''
+
+
 def _settle(spec, sol, log, t_start, dlp, samples, grid, points, margin,
             say) -> DesignResult:
     """
@@ -206,6 +255,14 @@ def _settle(spec, sol, log, t_start, dlp, samples, grid, points, margin,
             f'{opts.energy_tolerance * (1 + widen):.3g}'
             + (' (with the hard limits widened alike)' if hard else ''),
             log, t_start, dlp)
+    if rsol.status == 'infeasible' and opts.rigid_body == 'at_rest':
+        # the relaxation widens every limit: only the rest rows are left
+        return _failure(
+            spec, 'infeasible',
+            f'infeasible: no profile of N = {N} intervals over tf = '
+            f'{tf:.6g} s ends the rigid body at the target at rest under '
+            'the force limits (design.rigid_body: at_rest; a longer '
+            'design.final_time, or pseudo_spring)', log, t_start, dlp)
     return _failure(spec, 'numerical_error',
                     f'minimax LP: {sol.message}; relaxed LP: {rsol.message}'
                     + (f' (widening {widen:.2g})' if rsol.ok else ''),
@@ -219,4 +276,5 @@ def _failure(spec, status, message, log, t_start, dlp) -> DesignResult:
                         lp_summary=dlp.lp.summary(), **solve_totals(log))
 
 
-__all__ = ['parameter_samples', 'minimax_grid', 'minimax_design']
+__all__ = ['STRIDE', 'parameter_samples', 'minimax_grid', 'minimax_design',
+           'solve_minimax_lp']

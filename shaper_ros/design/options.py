@@ -14,10 +14,14 @@ METHODS = ('time_optimal', 'robust', 'minimax')
 SOLVERS = ('auto', 'simplex', 'ipm')
 LIMITS = ('continuous', 'samples')
 SMOOTHING = ('tv', 'coast', 'none')
+MINIMIZE = ('output', 'time', 'energy')
+RIGID_BODY = ('at_rest', 'pseudo_spring')
 DESIGN_KEYS = {'method', 'intervals', 'final_time', 'energy_tolerance',
+               'minimize', 'rigid_body',
                'pseudo_spring', 'polygon_sides', 'time_tolerance',
                'oversample', 'postprocess', 'solver', 'time_limit',
-               'limits', 'sample_time', 'smoothing', 'smoothing_slack'}
+               'limits', 'sample_time', 'smoothing', 'smoothing_slack',
+               'range_tolerance'}
 
 
 @dataclass(frozen=True)
@@ -44,9 +48,18 @@ class DesignOptions:
         ``continuous`` (default): the output limits hold at every time in
         [0, tf], certified by an exact bound; ``samples``: at the samples
         only, the paper's convention.
+    minimize : str
+        Minimax: what is minimized: ``output`` (the paper's: tf and eps
+        given, the worst objective output), ``time`` (the objective
+        outputs' bounds as limits and eps given, the shortest tf) or
+        ``energy`` (tf and the bounds given, the smallest eps).
+    rigid_body : str
+        Minimax: ``at_rest`` (default): the rigid-body modes end exactly at
+        the target at rest on every plant; ``pseudo_spring``: the paper's
+        energy polygon with the pseudo-spring ``pseudo_spring``.
     energy_tolerance : float
         Minimax: bound eps on the square root of each mode's residual
-        energy, sqrt(J).
+        energy, sqrt(J) (with ``minimize: energy`` found, not given).
     pseudo_spring : float
         Minimax: pseudo-spring kp of the rigid-body modes (1/s^2 on
         mass-normalized coordinates).
@@ -73,6 +86,11 @@ class DesignOptions:
         ``auto``, ``simplex`` or ``ipm`` (HiGHS algorithm for cold solves).
     time_limit : float
         Wall-clock limit per LP solve (s).
+    range_tolerance : float
+        Relative gap asked of the certified worst case over the range
+        (:mod:`~shaper_ros.design.range_check`) and, for an adaptive
+        minimax, between the sampled worst and the range's worst
+        (:mod:`~shaper_ros.design.adaptive`).
 
     """
 
@@ -81,6 +99,8 @@ class DesignOptions:
     final_time: float | None = None
     sample_time: float | None = None
     limits: str = 'continuous'
+    minimize: str = 'output'
+    rigid_body: str = 'at_rest'
     energy_tolerance: float = 0.03
     pseudo_spring: float = 0.7
     polygon_sides: int = 4
@@ -91,6 +111,7 @@ class DesignOptions:
     smoothing_slack: float = 0.0
     solver: str = 'auto'
     time_limit: float = 120.0
+    range_tolerance: float = 1e-3
 
     def solver_options(self, crossover: bool = False,
                        prefer: str = 'auto') -> SolverOptions:
@@ -141,9 +162,19 @@ def design_options(data: Any, uncertainty: Sequence[Any],
     final_time = data.get('final_time')
     if final_time is not None:
         final_time = number('design.final_time', final_time, positive=True)
-    if method == 'minimax' and final_time is None:
+    minimize = data.get('minimize', d.minimize)
+    if minimize not in MINIMIZE:
+        raise SpecError('design.minimize', ' | '.join(MINIMIZE), minimize)
+    rigid_body = data.get('rigid_body', d.rigid_body)
+    if rigid_body not in RIGID_BODY:
+        raise SpecError('design.rigid_body', ' | '.join(RIGID_BODY),
+                        rigid_body)
+    # minimize: time finds tf (a given one is the search's first guess)
+    fixed_time = method == 'minimax' and minimize != 'time'
+    if fixed_time and final_time is None:
         raise SpecError('design.final_time', 'a positive duration in s '
-                        '(required by the minimax design)', None)
+                        f'(required by the minimax design minimizing '
+                        f'{minimize})', None)
     limits = data.get('limits', d.limits)
     if limits not in LIMITS:
         raise SpecError('design.limits', ' | '.join(LIMITS), limits)
@@ -156,9 +187,9 @@ def design_options(data: Any, uncertainty: Sequence[Any],
                              'intervals': data['intervals']})
         sample_time = number('design.sample_time', sample_time,
                              positive=True)
-        span = final_time if method == 'minimax' else rigid_time
+        span = final_time if fixed_time else rigid_time
         steps = span / sample_time
-        if method == 'minimax' and not 10 <= round(steps) <= 200000:
+        if fixed_time and not 10 <= round(steps) <= 200000:
             raise SpecError('design.sample_time', 'a step that makes '
                             'design.final_time 10..200000 steps',
                             sample_time, detail=f'{steps:.4g} steps')
@@ -166,7 +197,7 @@ def design_options(data: Any, uncertainty: Sequence[Any],
             raise SpecError('design.sample_time', 'a step of which the move '
                             'needs at most 200000 (it needs at least '
                             f'{steps:.4g})', sample_time)
-        intervals = max(10, int(round(steps)) if method == 'minimax'
+        intervals = max(10, int(round(steps)) if fixed_time
                         else int(math.ceil(steps)))
     if method in ('robust', 'minimax') and not uncertainty:
         raise SpecError('uncertainty', 'an uncertain parameter (required by '
@@ -191,9 +222,16 @@ def design_options(data: Any, uncertainty: Sequence[Any],
     if tol > 0.01:
         raise SpecError('design.time_tolerance', 'a relative tolerance '
                         '<= 0.01', tol)
+    range_tol = number('design.range_tolerance',
+                       data.get('range_tolerance', d.range_tolerance),
+                       positive=True)
+    if not 1e-6 <= range_tol <= 0.5:
+        raise SpecError('design.range_tolerance', 'a relative tolerance '
+                        'in 1e-6..0.5', range_tol)
     return DesignOptions(
         method=method, intervals=intervals, final_time=final_time,
-        sample_time=sample_time, limits=limits,
+        sample_time=sample_time, limits=limits, minimize=minimize,
+        rigid_body=rigid_body,
         energy_tolerance=number('design.energy_tolerance',
                                 data.get('energy_tolerance',
                                          d.energy_tolerance), positive=True),
@@ -210,8 +248,33 @@ def design_options(data: Any, uncertainty: Sequence[Any],
         smoothing_slack=slack, solver=solver,
         time_limit=number('design.time_limit',
                           data.get('time_limit', d.time_limit),
-                          positive=True))
+                          positive=True),
+        range_tolerance=range_tol)
 
 
-__all__ = ['DesignOptions', 'design_options', 'METHODS', 'SOLVERS', 'LIMITS',
-           'SMOOTHING', 'DESIGN_KEYS']
+def check_minimize(design: DesignOptions, constraints: Sequence[Any]
+                   ) -> None:
+    """
+    Refuse a minimax mode the constraints leave without its limits.
+
+    ``minimize: time`` and ``energy`` hold the objective outputs within
+    their bounds: they need at least one.
+
+    Raises
+    ------
+    SpecError
+        Naming ``design.minimize``.
+
+    """
+    if design.method != 'minimax' or design.minimize == 'output':
+        return
+    if not any(c.objective for c in constraints):
+        raise SpecError('design.minimize', 'output, or an objective output '
+                        'limit in constraints (minimize '
+                        f'{design.minimize} holds them as limits)',
+                        design.minimize)
+
+
+__all__ = ['DesignOptions', 'design_options', 'check_minimize', 'METHODS',
+           'SOLVERS', 'LIMITS', 'SMOOTHING', 'MINIMIZE', 'RIGID_BODY',
+           'DESIGN_KEYS']

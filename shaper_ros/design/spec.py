@@ -16,8 +16,8 @@ import numpy as np
 
 from . import budget
 from .errors import SpecError
-from .options import (design_options, DesignOptions, LIMITS, METHODS,
-                      SOLVERS)
+from .options import (check_minimize, design_options, DesignOptions,
+                      LIMITS, METHODS, SOLVERS)
 from .plain_data import plain
 from .plant import Plant
 from .spec_file import load_spec  # re-exported; it calls spec_from_dict
@@ -94,7 +94,12 @@ class Uncertainty:
     low, high : float
         Range of the parameter value (its own units).
     samples : int
-        Number of evenly spaced samples used by the minimax design.
+        Number of evenly spaced samples used by the minimax design (with
+        ``adaptive``, the first ones).
+    adaptive : bool
+        Minimax: add samples where the range's worst lies and solve again
+        (:mod:`~shaper_ros.design.adaptive`); False: the fixed samples
+        (the paper's).  The same in every block of a spec.
 
     """
 
@@ -102,6 +107,7 @@ class Uncertainty:
     low: float
     high: float
     samples: int = 5
+    adaptive: bool = True
 
     def grid(self, count: int | None = None) -> np.ndarray:
         """Evenly spaced values over [low, high]."""
@@ -186,6 +192,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> DesignSpec:
     design = design_options(data.get('design', {}), uncertainty,
                             plant.rigid_body_time(move.end - move.start,
                                                   u_max))
+    check_minimize(design, constraints)
     evaluation = data.get('evaluation') or {}
     if not isinstance(evaluation, Mapping) or set(evaluation) - {
             'sweep_points'}:
@@ -326,10 +333,11 @@ def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
         if not isinstance(item, Mapping):
             raise SpecError(key, 'a mapping {parameter, low, high, samples}',
                             item)
-        unknown = sorted(set(item) - {'parameter', 'low', 'high', 'samples'})
+        unknown = sorted(set(item) - {'parameter', 'low', 'high', 'samples',
+                                      'adaptive'})
         if unknown:
-            raise SpecError(key, 'keys among parameter, low, high, samples',
-                            unknown)
+            raise SpecError(key, 'keys among parameter, low, high, samples, '
+                            'adaptive', unknown)
         name = item.get('parameter')
         if name not in plant.parameter_names:
             raise SpecError(f'{key}.parameter',
@@ -348,7 +356,14 @@ def _uncertainty(data: Any, plant: Plant) -> tuple[Uncertainty, ...]:
                             f'times the nominal {name}', high)
         samples = integer(f'{key}.samples', item.get('samples', 5), 1,
                           budget.MAX_SAMPLES)
-        out.append(Uncertainty(name, low, high, samples))
+        adaptive = item.get('adaptive', True)
+        if not isinstance(adaptive, bool):
+            raise SpecError(f'{key}.adaptive', 'true or false', adaptive)
+        if out and adaptive != out[0].adaptive:
+            raise SpecError(f'{key}.adaptive', 'the same value in every '
+                            f'uncertainty block ({out[0].adaptive})',
+                            adaptive)
+        out.append(Uncertainty(name, low, high, samples, adaptive))
     names = [u.parameter for u in out]
     if len(set(names)) != len(names):
         raise SpecError('uncertainty', 'each parameter once', names)

@@ -22,7 +22,7 @@ design.*                       design: {...}; final_time and sample_time 0
                                mean unset (a set sample_time replaces
                                intervals)
 uncertainty.parameter, .low,   uncertainty (parameter '' means none)
-.high, .samples
+.high, .samples, .adaptive
 =============================  =============================================
 
 The nodes declare their parameters from these tables with :func:`declare`
@@ -133,6 +133,8 @@ SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
     _p('design.limits', 'continuous', 'string',
        'continuous (limits certified at every time) | samples (the '
        "paper's convention)"),
+    _p('design.minimize', 'output', 'string', 'minimax: output|time|energy'),
+    _p('design.rigid_body', 'at_rest', 'string', 'at_rest | pseudo_spring'),
     _p('design.energy_tolerance', 0.03, 'double',
        'minimax: eps on sqrt(mode residual energy) (sqrt J)', 1e-12, 1e6),
     _p('design.pseudo_spring', 0.7, 'double',
@@ -155,6 +157,9 @@ SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
     _p('design.solver', 'auto', 'string', 'auto | simplex | ipm (HiGHS)'),
     _p('design.time_limit', 120.0, 'double', 'seconds per LP solve',
        0.01, 1e6),
+    _p('design.range_tolerance', 1e-3, 'double',
+       'relative gap of the certified worst case over the range; adaptive '
+       'minimax: between the sampled worst and the range worst', 1e-6, 0.5),
     _p('uncertainty.parameter', 'k1', 'string',
        "uncertain spring/damper name (k1, c1; K or C for matrices); '' none"),
     _p('uncertainty.low', 0.7, 'double', 'lower end of the parameter range',
@@ -163,6 +168,9 @@ SPEC_PARAMETERS: tuple[ParamInfo, ...] = PLANT_PARAMETERS + (
        0.0, 1e12),
     _p('uncertainty.samples', 5, 'integer', 'minimax samples over the range',
        1, 10000),
+    _p('uncertainty.adaptive', True, 'bool',
+       "minimax: add samples where the range's worst lies and re-solve "
+       "(false: the fixed samples, the paper's)"),
 )
 
 
@@ -264,7 +272,9 @@ def spec_data(p: Mapping[str, Any], name: str = 'shaper') -> dict:
         data['uncertainty'] = {'parameter': p['uncertainty.parameter'],
                                'low': p['uncertainty.low'],
                                'high': p['uncertainty.high'],
-                               'samples': p['uncertainty.samples']}
+                               'samples': p['uncertainty.samples'],
+                               'adaptive': p.get('uncertainty.adaptive',
+                                                 True)}
     return data
 
 
@@ -334,6 +344,8 @@ def parameters_from_spec(data: Mapping[str, Any]) -> dict:
         out['uncertainty.low'] = float(unc['low'])
         out['uncertainty.high'] = float(unc['high'])
         out['uncertainty.samples'] = int(unc.get('samples', 5))
+        if 'adaptive' in unc:
+            out['uncertainty.adaptive'] = bool(unc['adaptive'])
     return out
 
 

@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from ..design import budget
 from ..design.errors import SpecError
-from ..design.options import LIMITS, SMOOTHING
+from ..design.options import LIMITS, MINIMIZE, RIGID_BODY, SMOOTHING
 from ..design.spec import METHODS, SOLVERS
 from ..design.validators import at_most, integer, label, number
 
@@ -157,6 +157,8 @@ _CHECKS: dict[str, Callable[[str, Any], None]] = {
     'constraints.objective': _bools,
     'design.method': _choice(METHODS),
     'design.limits': _choice(LIMITS),
+    'design.minimize': _choice(MINIMIZE),
+    'design.rigid_body': _choice(RIGID_BODY),
     'design.sample_time': _seconds_or_unset,
     'design.intervals': _integer(10, 200000),
     'design.final_time': _seconds_or_unset,
