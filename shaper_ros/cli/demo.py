@@ -33,7 +33,10 @@ DESIGNS = (
     ('minimax', {'design.method': 'minimax',
                  'design.energy_tolerance':
                      paper.MINIMAX1['energy_tolerance'],
-                 'design.pseudo_spring': paper.MINIMAX1['pseudo_spring']}),
+                 'design.pseudo_spring': paper.MINIMAX1['pseudo_spring'],
+                 # the paper's minimax 1: its polygon and fixed samples
+                 'design.rigid_body': paper.MINIMAX1['rigid_body'],
+                 'uncertainty.adaptive': False}),
 )
 STIFFNESS = (1.0, 0.7)
 
