@@ -36,6 +36,12 @@ from .recording import decode_messages, ReadReport
 
 # settled once |output| stays within this fraction of its limit
 SETTLE_BAND = 0.02
+# The residual energy is read from the simulator's state this long after
+# tf, mapped back to tf by the plant's free motion (exact: the force is
+# zero after tf).  The simulator superposes a force that arrived late into
+# its state; the states it published before that arrival miss it, so the
+# first state after tf is not yet the plant's final word on a busy machine.
+RESIDUAL_GUARD = 0.2
 
 
 @dataclass
@@ -57,7 +63,8 @@ class Maneuver:
         The profile's N Ts (s).
     measured : dict
         ``final_time`` (start to complete event), ``max_output``,
-        ``residual_energy`` (J, at the end of the move), ``settling_time``
+        ``residual_energy`` (J, at tf: from the state RESIDUAL_GUARD s
+        later, mapped back by the free motion), ``settling_time``
         (s after the end, None if never within the band while recorded),
         ``samples`` (states used).
     report : dict
@@ -292,6 +299,29 @@ def _reset_index(t: np.ndarray, x: np.ndarray, v: np.ndarray) -> int:
     return int(jumps[0]) + 1 if jumps.size else t.size
 
 
+def _residual_index(t: np.ndarray, tf: float) -> int | None:
+    """Index of the state the residual energy is read from (None: none)."""
+    later = np.nonzero(t >= tf + RESIDUAL_GUARD)[0]
+    if later.size:
+        return int(later[0])
+    after = np.nonzero(t >= tf)[0]
+    return int(after[0]) if after.size else None
+
+
+def _energy_at(tf: float, t: float, dq: np.ndarray, v: np.ndarray,
+               A: np.ndarray, M: np.ndarray, K: np.ndarray) -> float:
+    """
+    Energy about the target at tf (J) of the state (dq, v) seen at t >= tf.
+
+    The plant moves freely after tf (zero force; the target is a rest
+    position), so ``z(tf) = expm(-A (t - tf)) z(t)`` exactly.
+    """
+    import scipy.linalg
+    z = scipy.linalg.expm(-A * (t - tf)) @ np.concatenate([dq, v])
+    n = dq.size
+    return float(0.5 * z[n:] @ M @ z[n:] + 0.5 * z[:n] @ K @ z[:n])
+
+
 def _maneuver(ev: dict, until_ns: int, pair: tuple, plant_msg: dict | None,
               end: dict | None, streams: dict) -> Maneuver:
     """Measure one maneuver and predict it; _Skip (or bad data) says why not."""
@@ -329,12 +359,15 @@ def _maneuver(ev: dict, until_ns: int, pair: tuple, plant_msg: dict | None,
     energy = 0.5 * np.einsum('ki,ij,kj->k', v, M, v) + \
         0.5 * np.einsum('ki,ij,kj->k', dq, K, dq)
     during, after = t <= tf, t >= tf
+    A, B = plant.state_space()
+    k_end = _residual_index(t, tf)
     complete = bool(end and end['event'] == 'complete')
     measured = {
         'final_time': end['stamp'] - ev['stamp'] if complete else None,
         'stopped': bool(end and end['event'] == 'stop'),
         'max_output': float(np.abs(y[during]).max()) if during.any() else None,
-        'residual_energy': float(energy[after][0]) if after.any() else None,
+        'residual_energy': _energy_at(tf, t[k_end], dq[k_end], v[k_end], A,
+                                      M, K) if k_end is not None else None,
         'samples': window.stop - window.start,
         # the shaper's own account of its ticks (complete event)
         'delivery': end.get('delivery') if complete and isinstance(
@@ -366,13 +399,11 @@ def _maneuver(ev: dict, until_ns: int, pair: tuple, plant_msg: dict | None,
     # what was sent when it was sent, from rest at the start (as predicted):
     # the exact response at the same stamps as the measured states
     stamps = st[window][:cut_at]
-    A, B = plant.state_space()
     xd = stamped_response(A, B, spec.move.state('start'), start_ns, ft, fv, stamps)
     yd, dqd, vd = xd @ row, xd[:, :n] - spec.move.end, xd[:, n:]
-    ed = 0.5 * np.einsum('ki,ij,kj->k', vd, M, vd) + \
-        0.5 * np.einsum('ki,ij,kj->k', dqd, K, dqd)
     delivered = {'max_output': float(np.abs(yd[during]).max()) if during.any() else None,
-                 'residual_energy': float(ed[after][0]) if after.any() else None}
+                 'residual_energy': _energy_at(tf, t[k_end], dqd[k_end], vd[k_end], A,
+                                               M, K) if k_end is not None else None}
     return Maneuver(
         index=int(ev['maneuver']), method=cut(str(report.get('method')), 40),
         plant_values=values, start_ns=start_ns, final_time=tf,

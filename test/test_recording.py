@@ -44,7 +44,7 @@ import numpy as np
 import pytest
 from ros_helpers import in_flight_bounds, Probe, wait_for
 from sensor_msgs.msg import JointState
-from shaper_ros.analysis import analyze
+from shaper_ros.analysis import analyze, RESIDUAL_GUARD
 from shaper_ros.client import spinning
 from shaper_ros.design import Profile
 from shaper_ros.interface import LATCHED
@@ -363,9 +363,14 @@ def test_analysis_matches_offline_prediction(recorded):
         t = m.series['t']
         stamps = m.start_ns + np.rint(t * 1e9).astype(np.int64)
         Xs = stamped_states(A, B, np.zeros(4), m.start_ns, src, val, stamps)
-        during, after = t <= m.final_time, t >= m.final_time
+        during = t <= m.final_time
+        # the residual energy: from the state RESIDUAL_GUARD after tf (the
+        # analysis maps it back to tf; this plant is undamped, so its
+        # energy after the last force is that at tf)
+        later = np.nonzero(t >= m.final_time + RESIDUAL_GUARD)[0]
+        end = later[0] if later.size else np.nonzero(t >= m.final_time)[0][0]
         sent_peak = float(np.abs(Xs[during] @ DEFLECTION).max())
-        sent_energy = float(mechanical_energy(Xs[after][0], np.eye(2), K,
+        sent_energy = float(mechanical_energy(Xs[end], np.eye(2), K,
                                               TARGET[:2]))
         assert m.delivered['max_output'] == pytest.approx(sent_peak,
                                                           rel=1e-7)
@@ -376,7 +381,7 @@ def test_analysis_matches_offline_prediction(recorded):
             sent_peak, abs=dx[during].max())
         # sqrt(E) is a seminorm: it moves by at most sqrt(m / 2) dv
         assert math.sqrt(m.measured['residual_energy']) == pytest.approx(
-            math.sqrt(sent_energy), abs=math.sqrt(0.5) * dv[after][0])
+            math.sqrt(sent_energy), abs=math.sqrt(0.5) * dv[end])
         # the recorded design report is the design's own (nominal) figure
         assert m.report['final_time'] == pytest.approx(profile.final_time)
         # start to complete: tf, plus the last tick's lateness (the
