@@ -304,3 +304,23 @@ def test_node_parameters_carry_adaptive():
     back = parameters_from_spec(data)
     assert back['uncertainty.adaptive'] is False
     assert back['design.range_tolerance'] == 0.01
+
+
+def test_sampled_worst_is_the_output_worst_against_its_limit(
+        three_mass_data):
+    # deflection (m) and tip velocity (m/s) are both objective: the worst
+    # reported is the peak of the one worst against its limit, never a
+    # comparison of metres with metres per second
+    unc = {'parameter': 'k2', 'low': 2.0, 'high': 4.0, 'samples': 3,
+           'adaptive': False}
+    data = _minimax_data(three_mass_data, unc)
+    r = design_profile(spec_from_dict(data))
+    assert r.ok, r.message
+    report = r.to_dict()
+    samples = report['samples_used']
+    peaks = _sweep(data, r, samples)[0]             # the test's own sweep
+    limits = np.array([c['limit'] for c in data['constraints']])
+    i, j = np.unravel_index(np.argmax(peaks / limits), peaks.shape)
+    assert report['worst_case_output_samples'] == pytest.approx(
+        peaks[i, j], rel=GRID)
+    assert report['worst_case_parameter_samples'] == samples[i]

@@ -134,8 +134,11 @@ def minimax_design(spec: DesignSpec, say: Progress,
 
     i_worst = int(np.argmax([worst(e) for e in evals]))
     worst_values = samples[i_worst]
-    worst_output = max((evals[i_worst].peaks[c.name] for c in objective),
-                       default=float('nan'))
+    # the peak (output units) of the output worst against its limit: the
+    # outputs may be in different units
+    worst_output = max(((evals[i_worst].peaks[c.name] / c.bound,
+                         evals[i_worst].peaks[c.name]) for c in objective),
+                       default=(0.0, float('nan')))[1]
     status = 'numerical_error' if error else 'optimal'
     message = (f'minimax F = {F:.6g} of the limit at tf = {tf:.6g} s, worst '
                f'at {worst_values}{note}' if not error else
