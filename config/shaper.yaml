@@ -22,12 +22,15 @@
     design.intervals: 500
     design.energy_tolerance: 0.03
     design.pseudo_spring: 0.7
+    design.minimize: output       # minimax: output | time | energy
+    design.rigid_body: at_rest    # minimax: at_rest | pseudo_spring (paper)
     design.postprocess: true
     # uncertain stiffness k1 in [0.7, 1.3] (robust sensitivity, minimax samples)
     uncertainty.parameter: k1
     uncertainty.low: 0.7
     uncertainty.high: 1.3
     uncertainty.samples: 5
+    uncertainty.adaptive: true    # minimax: samples added where the range is worst
     # delivery
     publish_rate: 500.0
     autostart: false
