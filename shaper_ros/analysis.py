@@ -482,33 +482,3 @@ def analyze(path: str | Path) -> Analysis:
     return Analysis(path=str(path), maneuvers=maneuvers, counts=dict(read.counts),
                     notes=[cut(n, 300) for n in read.lines()] + notes,
                     reading=read.to_dict())
-
-
-def table(analysis: Analysis) -> str:
-    """Return the predicted-vs-measured table as text."""
-    head = (f"{'#':>2} {'method':<12} {'plant':<10} {'tf (s)':>8} "
-            f"{'max out pred':>12} {'delivered':>9} {'measured':>9} "
-            f"{'E pred (J)':>11} "
-            f"{'E meas (J)':>11} {'settle (s)':>10}")
-    lines = [head]
-
-    def num(value, fmt):
-        if isinstance(value, (int, float)):
-            return format(value, fmt)
-        width = int(fmt.split('.')[0])
-        return '-'.rjust(width)
-    for m in analysis.maneuvers:
-        values = ','.join(f'{k}={v:g}' for k, v in m.plant_values.items())
-        lines.append(
-            f'{m.index:2d} {m.method:<12} {values:<10} '
-            f'{num(m.measured["final_time"], "8.4f")} '
-            f'{num(m.predicted["max_output"], "12.5f")} '
-            f'{num(m.delivered.get("max_output"), "9.5f")} '
-            f'{num(m.measured["max_output"], "9.5f")} '
-            f'{num(m.predicted["residual_energy"], "11.3e")} '
-            f'{num(m.measured["residual_energy"], "11.3e")} '
-            f'{num(m.measured["settling_time"], "10.3f")}')
-    lines.append(f'settle: time after tf until |output| stays within '
-                 f'{SETTLE_BAND:.0%} of its limit; - : not within the record '
-                 f'(an undamped residual vibration never settles)')
-    return '\n'.join(lines)

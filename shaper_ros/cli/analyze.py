@@ -14,8 +14,8 @@ usage (no bag at that path).
 import argparse
 import sys
 
-from .output import dump_json, fail, guarded, output_directory
-from ..analysis import analyze, table
+from .output import dump_json, fail, guarded, output_directory, table
+from ..analysis import analyze
 from ..plots import plot_analysis
 from ..recording import BagNotFoundError, BagReadError
 

@@ -19,7 +19,7 @@ import time
 from typing import Sequence
 
 from .output import (dump_json, fail, guarded, number_in, output_directory,
-                     Progress)
+                     Progress, table)
 from .. import interface, paper
 from ..client import call, set_parameters, spinning, wait_for
 from ..interface import (absolute, decode_json, decode_report, DESIGN_REPORT,
@@ -192,7 +192,7 @@ def main(argv=None) -> int:
         bag = run_pipeline(out, args.rate, args.settle, say)
     except (RuntimeError, TimeoutError) as exc:
         return fail(f'{exc} (logs in {out / "logs"})', 1)
-    from ..analysis import analyze, table
+    from ..analysis import analyze
     from ..plots import plot_analysis
     say(f'analyzing {bag}')
     result = analyze(bag)
