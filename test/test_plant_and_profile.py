@@ -249,3 +249,30 @@ def test_profile_from_missing_csv(tmp_path):
 def test_profile_validation(ts, values, key):
     with pytest.raises(SpecError, match=f'^{key}: expected'):
         Profile(ts, values)
+
+
+@pytest.mark.parametrize('group, count', [(1, 40), (6, 50), (20, 13)])
+def test_held_profile_is_the_same_signal(group, count):
+    # a profile held over groups of g samples is the profile of g Ts steps
+    rng = np.random.default_rng(group)
+    p = Profile(0.01, np.repeat(rng.uniform(-1.0, 1.0, count), group))
+    h = p.held()
+    assert h.intervals == count
+    assert h.sample_time == pytest.approx(group * 0.01, rel=1e-15)
+    assert h.final_time == pytest.approx(p.final_time, rel=1e-15)
+    t = rng.uniform(0.0, p.final_time, 2000)
+    assert np.array_equal(h.at(t), p.at(t))
+
+
+def test_grouped_profile_peaks_are_the_exact_extremes():
+    # the peak of a profile held over groups (bounded on the group steps)
+    # against the test's own dense simulation of every sample interval
+    from shaper_ros.paper import benchmark_spec
+    spec = benchmark_spec()
+    rng = np.random.default_rng(7)
+    p = Profile(6.0 / 1200, np.repeat(rng.uniform(-1.0, 1.0, 200), 6))
+    A, B = two_mass()
+    _, X, _ = fine_states(A, B, p.values, p.sample_time, np.zeros(4), 32)
+    ev = evaluate(spec, p)
+    assert ev.peaks['deflection'] == pytest.approx(
+        float(np.abs(X @ DEFLECTION).max()), rel=1e-6)

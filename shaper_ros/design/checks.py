@@ -343,13 +343,16 @@ def certify_limits(spec: DesignSpec, profile: Profile,
     bounds = np.array([c.bound for c in spec.constraints])
     x0 = spec.move.state('start')
     errors = []
+    # the same signal on its longest step: g times fewer arcs to bound
+    held = profile.held()
+    g = profile.intervals // held.intervals
     for values in samples:
         A, B = spec.plant.state_space(values)
-        X = profile_states(spec.plant, profile, values, x0)
+        X = profile_states(spec.plant, profile, values, x0)[::g]
         lv = np.array([(levels or {}).get(c.name, (c.lower, c.upper))
                        for c in spec.constraints])
-        ob = output_bounds(A, B, rows, X, profile.values,
-                           profile.sample_time, 1e-2 * CERTIFY_TOL * bounds,
+        ob = output_bounds(A, B, rows, X, held.values,
+                           held.sample_time, 1e-2 * CERTIFY_TOL * bounds,
                            above=lv[:, 1] + CERTIFY_TOL * bounds,
                            below=lv[:, 0] - CERTIFY_TOL * bounds)
         for i, c in enumerate(spec.constraints):
@@ -362,7 +365,7 @@ def certify_limits(spec: DesignSpec, profile: Profile,
                 where = '' if values is None else f' at {dict(values)}'
                 errors.append(f'{c.name} exceeds its limit by {over:.3g} '
                               f'({over / c.bound:.2e} of it) near t = '
-                              f'{k * profile.sample_time:.6g} s in '
+                              f'{k * held.sample_time:.6g} s in '
                               f'continuous time{where}')
     return '; '.join(errors)
 

@@ -257,9 +257,12 @@ def evaluate(spec: DesignSpec, profile: Profile,
         rows = np.array([c.row for c in cons])
         scale = np.array([max(c.bound, float(np.abs(X @ c.row).max()))
                           for c in cons])
-        ob = output_bounds(A, B, rows, X, profile.values,
-                           profile.sample_time, 1e-9 * scale)
-        starts = np.arange(N) * profile.sample_time
+        # the same signal on its longest step: g times fewer arcs
+        held = profile.held()
+        g = N // held.intervals
+        ob = output_bounds(A, B, rows, X[:N + 1:g], held.values,
+                           held.sample_time, 1e-9 * scale)
+        starts = np.arange(held.intervals) * held.sample_time
         for i, c in enumerate(cons):
             k_up = int(np.argmax(ob.upper[:, i]))
             k_lo = int(np.argmin(ob.lower[:, i]))

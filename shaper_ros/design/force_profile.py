@@ -65,6 +65,20 @@ class Profile:
                        0.0)
         return float(out) if out.ndim == 0 else out
 
+    def held(self) -> 'Profile':
+        """
+        Return the same force signal on its longest uniform step.
+
+        A profile held over groups of g samples (the designs above N =
+        1000) is the profile of N / g intervals of g Ts: the same function
+        of time, with g times fewer intervals to simulate and bound.
+        """
+        v, n = self.values, self.intervals
+        for g in range(n // 2, 1, -1):
+            if n % g == 0 and (v.reshape(-1, g) == v[::g, None]).all():
+                return Profile(self.sample_time * g, v[::g].copy())
+        return self
+
     def scaled(self, factor: float) -> 'Profile':
         """Return the profile with every force multiplied by ``factor``."""
         return Profile(self.sample_time, self.values * factor)

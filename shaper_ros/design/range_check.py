@@ -204,6 +204,8 @@ def box_check(spec: DesignSpec, profile: Profile,
 
     """
     t0 = time.perf_counter()
+    # the same signal on its longest step: fewer intervals, the same bounds
+    profile = profile.held()
     uncs = tuple(uncertainties or spec.uncertainty)
     d = len(uncs)
     if d > MAX_BOX_PARAMETERS:
