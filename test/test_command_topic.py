@@ -52,8 +52,13 @@ def test_commands_carry_every_force(ros, pool):
     assert np.all(ct[inside] >= ft[j])
     assert np.all(fv[j] == np.array([v for _, v in c])[inside])
     assert inside.sum() > 0.9 * len(c)
+    # every force sent while commands were heard went out as a command too
+    # (not every profile value: a stall drops ticks, and the shaper counts
+    # them; the force tests check the profile against the forces)
     sent = {v for _, v in c}
-    assert set(np.unique(profile.values)) <= sent
+    heard = (ft > ct[0]) & (ft < ct[-1])
+    assert set(np.unique(fv[heard])) <= sent
+    assert len(set(np.unique(fv[heard])) & set(profile.values)) > 1
 
 
 @pytest.mark.ros
