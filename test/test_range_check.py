@@ -247,3 +247,22 @@ def test_range_figure(tmp_path, minimax1, three_mass_data):
     plain = design_profile(spec_from_dict(data))
     assert plot_range_check(plain, tmp_path / 'none.png') is None
     assert not (tmp_path / 'none.png').exists()
+
+
+def test_stiff_plant_against_long_steps_is_skipped_not_swept():
+    # a mass of 2e-11 kg on a 1 N/m spring (2e5 rad/s) under steps of
+    # 0.1 s: every step splits into 32768 arcs for the continuous-time
+    # bounds, 655,360 per plant of the sweep (gigabytes, minutes; a fuzzed
+    # spec found it): the check says so and is skipped, the design stands
+    from shaper_ros import paper
+    from shaper_ros.design.range_check import MAX_ARCS
+    data = paper.benchmark_data('time_optimal', 'stiff', intervals=20)
+    data['plant'] = {'masses': [2.1255522269498093e-11, 1.0],
+                     'springs': [1.0]}
+    result = design_profile(spec_from_dict(data))
+    assert result.ok, result.message
+    report = result.to_dict()
+    assert report['worst_case_certified'] is False
+    message = report['range_check']['message']
+    assert message.startswith('range check skipped') and \
+        f'over {MAX_ARCS}' in message, message

@@ -142,14 +142,34 @@ def output_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
         above = np.broadcast_to(np.asarray(above, float), (p,))
         below = np.broadcast_to(np.asarray(below, float), (p,))
     model = _Model(A, B, C)
-    # intervals long against the dynamics are split first, so that the
-    # interpolation means something before any pruning
-    first = 2.0 ** np.ceil(np.log2(np.maximum(model.norm * h, 1.0)))
-    first = np.minimum(first, max(1.0, _MAX_POINTS / max(K, 1)))
+    first = _first_split(model.norm, h)
     if (first > 1).any():
         return _split(model, X[:-1], u, h, first.astype(int), tol,
                       above, below, 0)
     return _bounds(model, X[:-1], X[1:], u, h, tol, above, below, 0)
+
+
+def _first_split(norm: float, h: np.ndarray) -> np.ndarray:
+    """Parts each interval is split into first (see :func:`first_split`)."""
+    # intervals long against the dynamics are split first, so that the
+    # interpolation means something before any pruning
+    first = 2.0 ** np.ceil(np.log2(np.maximum(norm * h, 1.0)))
+    return np.minimum(first, max(1.0, _MAX_POINTS / max(h.size, 1)))
+
+
+def first_split(A: np.ndarray, B: np.ndarray, length: float,
+                count: int) -> int:
+    """
+    Return how many parts :func:`output_bounds` splits each interval into.
+
+    Intervals long against the dynamics (``||[A B; 0 0]|| h > 1``, balanced
+    norm) are split before any bound is taken, up to ``_MAX_POINTS`` parts
+    in all: the work of bounding ``count`` intervals of ``length`` s grows
+    with it (stiff plants over long steps).
+    """
+    model = _Model(np.asarray(A, float), np.asarray(B, float).ravel(),
+                   np.zeros((1, np.asarray(A).shape[0])))
+    return int(_first_split(model.norm, np.full(count, float(length)))[0])
 
 
 class _Model:
@@ -368,4 +388,4 @@ def trajectory_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
     return output_bounds(A, B, rows, X, u, sample_time, tolerance), X
 
 
-__all__ = ['OutputBounds', 'output_bounds', 'trajectory_bounds']
+__all__ = ['OutputBounds', 'first_split', 'output_bounds', 'trajectory_bounds']

@@ -35,6 +35,7 @@ from typing import Callable, Sequence, TYPE_CHECKING
 
 import numpy as np
 
+from .continuous import first_split
 from .force_profile import Profile
 from .range_bound import blocks, BoxModel, MAX_BOX_PARAMETERS
 from .spec import DesignSpec, Uncertainty
@@ -53,6 +54,10 @@ FIRST_INTERVALS = {1: 8, 2: 4, 3: 2}
 # after which no further round of halving starts (each round's bounds are
 # complete).
 MAX_WORK = 4e9
+# Most sub-intervals the continuous-time bounds of one plant may take: a
+# plant fast against the profile's steps splits every step (stiff chains
+# over long steps: millions of arcs, gigabytes), and the check is skipped.
+MAX_ARCS = 200_000
 RANGE_SECONDS = 2.0
 
 
@@ -211,8 +216,14 @@ def box_check(spec: DesignSpec, profile: Profile,
     if d > MAX_BOX_PARAMETERS:
         raise RangeTooLarge(f'{d} uncertain parameters; the range check '
                             f'covers a box of at most {MAX_BOX_PARAMETERS}')
-    per_plant = 2.0 * profile.intervals * (
-        blocks(d) * spec.plant.state_dim) ** 2
+    A, B = spec.plant.state_space()
+    arcs = profile.intervals * first_split(A, B, profile.sample_time,
+                                           profile.intervals)
+    if arcs > MAX_ARCS:
+        raise RangeTooLarge(
+            f'the plant is fast against the profile steps: {arcs} arcs to '
+            f'bound per plant, over {MAX_ARCS}')
+    per_plant = 2.0 * arcs * (blocks(d) * spec.plant.state_dim) ** 2
     cap = MAX_PLANTS * 4 ** (d - 1) if max_plants is None else max_plants
     cap = min(cap, int(MAX_WORK // per_plant))
     first = FIRST_INTERVALS[d]
