@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from .design import evaluate, Profile, spec_from_dict
 from .design.discrete import stamped_response
@@ -316,7 +317,6 @@ def _energy_at(tf: float, t: float, dq: np.ndarray, v: np.ndarray,
     The plant moves freely after tf (zero force; the target is a rest
     position), so ``z(tf) = expm(-A (t - tf)) z(t)`` exactly.
     """
-    import scipy.linalg
     z = scipy.linalg.expm(-A * (t - tf)) @ np.concatenate([dq, v])
     n = dq.size
     return float(0.5 * z[n:] @ M @ z[n:] + 0.5 * z[:n] @ K @ z[:n])

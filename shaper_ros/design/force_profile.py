@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from dataclasses import dataclass
+import functools
 import io
 from pathlib import Path
 
@@ -72,7 +73,12 @@ class Profile:
         A profile held over groups of g samples (the designs above N =
         1000) is the profile of N / g intervals of g Ts: the same function
         of time, with g times fewer intervals to simulate and bound.
+        Found once per profile (every evaluation of a sweep asks).
         """
+        return self._held
+
+    @functools.cached_property
+    def _held(self) -> 'Profile':
         v, n = self.values, self.intervals
         for g in range(n // 2, 1, -1):
             if n % g == 0 and (v.reshape(-1, g) == v[::g, None]).all():
