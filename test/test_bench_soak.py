@@ -43,9 +43,11 @@ def test_a_short_soak_runs_and_counts(ros, capsys):
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     forces = out['forces']
-    # 200 Hz for 6 s: about 1200 sent, none lost on loopback; the count
-    # runs on until the nodes stop, which takes longer on a busy machine
-    assert 1000 <= forces['sent'] <= 2 * 1200
+    # 200 Hz for 6 s: about 1200 sent, none lost on loopback; the window
+    # is 6 s plus the redesign call that ends it (seconds on a busy
+    # machine), and the maneuvers' sample boundaries add ticks to the grid
+    assert forces['window_s'] >= 6.0
+    assert 1000 <= forces['sent'] <= 2 * 200 * forces['window_s']
     assert forces['dropped_probe'] == 0 and forces['dropped_recorder'] == 0
     assert forces['dropped_simulator'] == 0
     assert abs(forces['integrated'] - forces['sent']) <= 20
