@@ -35,6 +35,17 @@ def shaper(pool=None, **params):
         Parameter(k, value=v) for k, v in params.items()])
 
 
+def wait_designed(node, timeout: float = 60.0) -> None:
+    """
+    Wait until the node has a profile and no design running.
+
+    The profile is installed before the design's slot is freed, so a
+    redesign asked for the moment the profile appears can still be refused.
+    """
+    wait_for(lambda: node.profile is not None and not node.designing,
+             timeout, what='initial design')
+
+
 def simulator(**params):
     """Create a plant simulator with parameter overrides."""
     from rclpy.parameter import Parameter

@@ -51,7 +51,14 @@ def test_a_short_soak_runs_and_counts(ros, capsys):
     assert forces['dropped_probe'] == 0 and forces['dropped_recorder'] == 0
     assert forces['dropped_simulator'] == 0
     assert abs(forces['integrated'] - forces['sent']) <= 20
-    assert out['redesigns']['done'] >= 2 and out['redesigns']['failed'] == 0
+    redesigns = out['redesigns']
+    assert redesigns['failed'] == 0
+    assert len(redesigns['seconds']) == redesigns['done'] >= 1
+    # the second is due at 3 s and asked for once the first has answered
+    # (and the maneuver started): on a busy machine the first can take
+    # most of the 6 s, and then there is no second
+    if redesigns['seconds'][0] < 6.0 - 1.0:
+        assert redesigns['done'] >= 2, redesigns
     assert set(out['memory']) == {'shaper', 'worker', 'simulator',
                                   'recorder', 'bench'}
     # sampled between blocking redesign calls: on a busy machine a few

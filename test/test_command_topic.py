@@ -14,7 +14,7 @@ start-up parameters (``command_topic``, ``stream_priority``) are read-only:
 
 import numpy as np
 import pytest
-from ros_helpers import Probe, shaper, wait_for
+from ros_helpers import Probe, shaper, wait_designed, wait_for
 from shaper_ros.client import spinning
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -29,7 +29,7 @@ def test_commands_carry_every_force(ros, pool):
     node = shaper(pool, publish_rate=200.0, command_topic=COMMANDS,
                   **{'design.intervals': 60})
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='the design')
+        wait_designed(node)
         wait_for(lambda: len(commands) > 20 and len(forces) > 20, 10,
                  what='both streams')
         ok, message = node.start()

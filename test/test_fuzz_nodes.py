@@ -24,7 +24,7 @@ from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_for
+from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_designed, wait_for
 from shaper_ros.client import spinning
 from shaper_ros.design.discrete import Propagator
 from shaper_ros.nodes.force_input import APPLIED, ForceIntegrator, MAX_STATE
@@ -145,8 +145,7 @@ def test_fuzz_parameters_of_the_shaper(ros):
                                     if not p.read_only)
     try:
         with spinning(node, probe):
-            wait_for(lambda: node.profile is not None, 60,
-                     what='initial design')
+            wait_designed(node)
             old = node.profile
             # a redesign runs while the parameters are fuzzed
             client = probe.create_client(Trigger, '/shaper/redesign')
@@ -279,8 +278,7 @@ def test_redesign_and_start_stop_spam(ros):
             # services called before the first design answer at once
             start = probe.call(Trigger, '/shaper/start')
             assert start.success or 'no profile' in start.message
-            wait_for(lambda: node.profile is not None, 60,
-                     what='initial design')
+            wait_designed(node)
             client = probe.create_client(Trigger, '/shaper/redesign')
             wait_for(client.service_is_ready, 30, what='redesign service')
             futures = [client.call_async(Trigger.Request())

@@ -259,7 +259,7 @@ def test_node_parameters_carry_the_modes():
 def test_redesign_runs_every_mode(ros, pool):
     """Every mode through the node's parameters and ~/redesign (DDS)."""
     from diagnostic_msgs.msg import DiagnosticStatus
-    from ros_helpers import Probe, shaper, wait_for
+    from ros_helpers import Probe, shaper, wait_designed, wait_for
     from shaper_ros.client import spinning
     from shaper_ros.interface import decode_report, LATCHED
     from std_srvs.srv import Trigger
@@ -268,7 +268,7 @@ def test_redesign_runs_every_mode(ros, pool):
     reports = probe.record(DiagnosticStatus, '/shaper/design_report',
                            LATCHED)
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         results = probe.set_params('shaper', {
             'design.method': 'minimax', 'design.intervals': N,
             'design.limits': 'samples', 'design.final_time': 6.6,

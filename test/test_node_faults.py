@@ -23,7 +23,7 @@ import time
 from builders import two_mass, zoh
 import numpy as np
 import pytest
-from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_for
+from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_designed, wait_for
 from shaper_ros.bench.soak_bench import child_pids
 from shaper_ros.client import spinning
 from shaper_ros.design.discrete import Propagator
@@ -310,7 +310,7 @@ def test_redesign_after_the_worker_died_mid_design(ros):
     node = shaper(publish_rate=100.0)
     probe = Probe('probe_worker_death')
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         old = node.profile
         probe.set_params('shaper', SLOW_DESIGN)
         client = probe.create_client(Trigger, '/shaper/redesign')
@@ -352,7 +352,7 @@ def test_a_value_is_checked_on_its_own_while_the_spec_is_inconsistent(
     node = shaper(pool, publish_rate=100.0)
     probe = Probe('probe_own_check')
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         old = node.profile
         # fine alone, inconsistent with uncertainty.high: accepted
         ok = probe.set_params('shaper', {'uncertainty.low': 5.0})

@@ -15,7 +15,7 @@ from builders import sample_states, two_mass
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_helpers import Probe, shaper, simulator, wait_for
+from ros_helpers import Probe, shaper, simulator, wait_designed, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros.client import spinning
 from shaper_ros.interface import (decode_planned_motion, decode_state,
@@ -100,7 +100,7 @@ def test_the_planned_motion_is_the_plants_exact_response(ros, pool):
     probe = Probe('probe_planned')
     joints = probe.record(JointState, '/joint_states')
     with spinning(node, sim, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         # joins after the design: still gets the plan of the profile
         planned = probe.record(JointTrajectory, PLANNED, LATCHED)
         wait_for(lambda: planned and joints, 10,

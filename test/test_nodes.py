@@ -21,7 +21,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
-from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_for
+from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_designed, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
 from shaper_ros.client import spinning
@@ -42,7 +42,7 @@ def test_profile_and_report_are_latched(ros, pool, benchmark):
     node = shaper(pool, publish_rate=100.0)
     probe = Probe('probe_latched')
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         # subscribers that join after publication still get both
         profiles = probe.record(Float64MultiArray, '/shaper/profile', LATCHED)
         reports = probe.record(DiagnosticStatus, '/shaper/design_report',
@@ -101,7 +101,7 @@ def test_bad_parameters_are_rejected_and_publishing_goes_on(ros, pool):
     probe = Probe('probe_params')
     forces = probe.record(Float64, '/force')
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         for name, value, pattern in BAD_PARAMETERS:
             before = node.get_parameter(name).value
             # over the ROS parameter service, as `ros2 param set` does
@@ -128,7 +128,7 @@ def test_inconsistent_spec_is_reported_by_redesign(ros, pool):
     node = shaper(pool, publish_rate=100.0)
     probe = Probe('probe_inconsistent')
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         old = node.profile
         # three masses are fine on their own; the move must follow
         ok = probe.set_params('shaper', {'plant.masses': [1.0, 1.0, 1.0],
@@ -156,7 +156,7 @@ def test_redesign_idle_then_during_a_maneuver(ros, pool, benchmark):
     forces = probe.record(Float64, '/force')
     events = probe.record(String, '/shaper/events', 50)
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         nonrobust = node.profile
         # idle: the robust profile is in service right away
         probe.set_params('shaper', {'design.method': 'robust'})
@@ -210,7 +210,7 @@ def test_infeasible_redesign_keeps_the_old_profile(ros, pool):
     probe = Probe('probe_infeasible')
     profiles = probe.record(Float64MultiArray, '/shaper/profile', LATCHED)
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         old = node.profile
         wait_for(lambda: profiles, 10, what='profile')
         count = len(profiles)
@@ -244,7 +244,7 @@ def test_start_and_stop(ros, pool):
     probe = Probe('probe_startstop')
     forces = probe.record(Float64, '/force')
     with spinning(node, probe):
-        wait_for(lambda: node.profile is not None, 60, what='initial design')
+        wait_designed(node)
         resp = probe.call(Trigger, '/shaper/start')
         assert resp.success and 'started' in resp.message
         again = probe.call(Trigger, '/shaper/start')

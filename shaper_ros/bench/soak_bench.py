@@ -381,6 +381,7 @@ def run(args, say, folder: Path) -> dict:
             'receive': period_errors(window['received_stamps'], rate)},
         'redesigns': {'done': redesigns, 'failed': len(failures),
                       'failures': failures[:5],
+                      'seconds': [round(d, 3) for d in durations[:1000]],
                       'seconds_p50': float(np.median(durations))
                       if durations else None,
                       'seconds_max': float(max(durations))

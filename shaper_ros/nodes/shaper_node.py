@@ -465,6 +465,12 @@ class ShaperNode(Node):
             return self._running
 
     @property
+    def designing(self) -> bool:
+        """Return whether a design (the initial one or a redesign) is running."""
+        with self._lock:
+            return self._designing
+
+    @property
     def worker(self):
         """Return the design executor (a DesignWorker unless one was given)."""
         return self._pool
