@@ -296,8 +296,9 @@ def test_simulator_command_timeout(ros):
         t_drop = time.monotonic()
         t, x, u = sim.state()
         # momentum: 1 N for exactly the timeout (from the message's send
-        # time to send time + timeout) gives m1 v1 + m2 v2 = 0.2 N s
-        assert x[2] + x[3] == pytest.approx(1.0 * timeout, rel=0.05)
+        # time to send time + timeout, whatever the latency) gives
+        # m1 v1 + m2 v2 = 0.2 N s
+        assert x[2] + x[3] == pytest.approx(1.0 * timeout, rel=1e-6)
         # a state sent after the drop (200 Hz: several within 50 ms)
         wait_for(lambda: probe.since('/joint_states', t_drop + 0.05), 5,
                  what='states after the drop')

@@ -63,6 +63,8 @@ class ForceIntegrator:
         Force in effect now (N).
     t : int
         Time of the state (ns).
+    applied_stamp : int
+        Time the last applied force acts from (ns).
     state_resets : int
         Times the state had to be reset (not finite or out of range).
 
@@ -84,6 +86,7 @@ class ForceIntegrator:
         self.t = int(t_ns)
         self._stamps = [self.t]
         self._forces = [0.0]
+        self.applied_stamp = self.t
 
     def set_model(self, propagator, x0: np.ndarray, t_ns: int) -> None:
         """Propagate to ``t_ns`` on the old model, then switch to the new."""
@@ -136,6 +139,8 @@ class ForceIntegrator:
         ok : bool
             False if the state had to be reset.
 
+        An applied force's time (ns) is left in ``applied_stamp``.
+
         """
         outcome = self.check(value)
         if outcome != APPLIED:
@@ -145,6 +150,7 @@ class ForceIntegrator:
         floor = max(self._stamps[0], int(now_ns) - self.horizon_ns)
         if stamp < floor:
             stamp, outcome = floor, CLAMPED
+        self.applied_stamp = stamp
         return outcome, self._change(float(value), stamp)
 
     def drop(self, t_ns: int) -> bool:

@@ -19,8 +19,9 @@ A force that is not finite or beyond ``max_force`` is rejected and
 counted, never integrated; a force never acts before the last reset nor
 more than ``command_timeout`` before it arrived (see :mod:`.force_input`);
 the state is checked after every update and reset (error) should it ever
-leave the finite range.  With no force for ``command_timeout`` seconds the
-force drops to zero (warning).  Service ``~/reset`` (std_srvs/Trigger)
+leave the finite range.  A force acts for ``command_timeout`` seconds from
+its (send) time unless a later one comes; then the force drops to zero
+(warning).  Service ``~/reset`` (std_srvs/Trigger)
 returns the plant to rest at ``initial_position`` and reports the forces
 integrated, rejected and lost since the last reset.
 """
@@ -293,7 +294,9 @@ class PlantSimulator(Node):
             outcome, ok = self._sim.apply(value, stamp, now)
             if outcome in (APPLIED, CLAMPED):
                 self.received += 1
-                self._last_cmd = now
+                # the timeout counts from the time the force acts from:
+                # it acts for command_timeout whatever the latency
+                self._last_cmd = max(self._last_cmd, self._sim.applied_stamp)
                 back = self._timed_out
                 self._timed_out = False
                 if outcome == CLAMPED:

@@ -36,7 +36,6 @@ line and exit status 2 (see :mod:`.runtime`).
 
 from __future__ import annotations
 
-from concurrent.futures import CancelledError
 from concurrent.futures.process import BrokenProcessPool
 import threading
 import time
@@ -54,7 +53,8 @@ from .force_stream import DeliveryStats, ForceStream
 from .parameters import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
 from .runtime import spin
 from .value_checks import check_value
-from .worker import check_profile, end_pool, make_pool, run_design, summary
+from .worker import (check_profile, end_pool, make_pool, outcome,
+                     run_design, summary)
 from .. import interface
 from ..design.errors import cut, SpecError
 from ..design.force_profile import Profile
@@ -291,26 +291,6 @@ class ShaperNode(Node):
             end_pool(old)
         self._own_pool = True
 
-    @staticmethod
-    def _outcome(future) -> dict:
-        try:
-            out = future.result()
-        except BrokenProcessPool as exc:
-            # a DesignWorker has started a new process already
-            return {'ok': False, 'status': 'error',
-                    'message': f'{exc} during the design; a new worker '
-                               'process takes the next design'}
-        except CancelledError:
-            return {'ok': False, 'status': 'error',
-                    'message': 'the design was cancelled (shutdown)'}
-        except Exception as exc:  # noqa: B902 - reported, never raised
-            return {'ok': False, 'status': 'error',
-                    'message': f'{type(exc).__name__}: {exc}'}
-        if not isinstance(out, dict) or 'ok' not in out:
-            return {'ok': False, 'status': 'error',
-                    'message': f'unexpected worker result {out!r}'}
-        return out
-
     def _accept_result(self, out: dict) -> str:
         """Install or queue a successful design; return the news."""
         p = out['profile']
@@ -346,7 +326,7 @@ class ShaperNode(Node):
         try:
             pending = self._submit()
             out = pending if isinstance(pending, dict) else \
-                self._outcome(pending)
+                outcome(pending)
             if self._destroyed:
                 return                  # shut down while designing
             ok, message = self._finish(out)
@@ -397,7 +377,7 @@ class ShaperNode(Node):
                     done.set_result(cf)
                     self._wake.trigger()
                 pending.add_done_callback(finished)
-                out = self._outcome(await done)
+                out = outcome(await done)
             response.success, response.message = self._finish(out)
         except Exception as exc:  # noqa: B902 - answered, never raised
             response.success = False

@@ -12,6 +12,8 @@ Everything crossing the process boundary is plain data.  No ROS import here.
 
 from __future__ import annotations
 
+from concurrent.futures import CancelledError
+from concurrent.futures.process import BrokenProcessPool
 import os
 import time
 import traceback
@@ -137,6 +139,27 @@ def end_pool(pool) -> None:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def outcome(future) -> dict:
+    """Return a submitted design's result dict, failures included."""
+    try:
+        out = future.result()
+    except BrokenProcessPool as exc:
+        # a DesignWorker has started a new process already
+        return {'ok': False, 'status': 'error',
+                'message': f'{exc} during the design; a new worker '
+                           'process takes the next design'}
+    except CancelledError:
+        return {'ok': False, 'status': 'error',
+                'message': 'the design was cancelled (shutdown)'}
+    except Exception as exc:  # noqa: B902 - reported, never raised
+        return {'ok': False, 'status': 'error',
+                'message': f'{type(exc).__name__}: {exc}'}
+    if not isinstance(out, dict) or 'ok' not in out:
+        return {'ok': False, 'status': 'error',
+                'message': f'unexpected worker result {out!r}'}
+    return out
+
+
 def check_profile(path: str) -> None:
     """Raise SpecError unless ``path`` is a profile CSV we can serve."""
     check_profile_file(path)
@@ -155,4 +178,4 @@ def summary(report: dict) -> str:
 
 
 __all__ = ['check_profile', 'check_profile_file', 'DesignWorker', 'end_pool',
-           'make_pool', 'run_design', 'summary', 'WorkerDied']
+           'make_pool', 'outcome', 'run_design', 'summary', 'WorkerDied']
