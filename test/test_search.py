@@ -86,19 +86,46 @@ def test_bracket_payload_is_kept():
     assert result.lo.payload == ('payload', math.exp(result.lo.s))
 
 
-@pytest.mark.parametrize('offset_in_tol', [-0.3, 0.0, 0.25])
-def test_straddle_closes_in_two_evaluations(offset_in_tol):
+@pytest.mark.parametrize('offset_in_tol', [-0.3, 0.0, 0.25, 2.0, 5.0, 40.0])
+def test_straddle(offset_in_tol):
     # a prediction within tol/3 of the root: trials at s0 + tol/3 and
-    # s0 - tol/3 lie on either side of it, width 2 tol / 3
+    # s0 - tol/3 lie on either side of it, width 2 tol / 3.  One well
+    # above: the first trial is feasible and its g with the slope puts the
+    # root below s0 - tol/3, so the second goes past the root (infeasible)
     tol = 2e-5
     t_star = 6.6
     calls = []
     gamma = power_gamma(t_star, 2.0, calls)
     s0 = math.log(t_star) + offset_in_tol * tol
     result = bracket(gamma, s0, 2.0, tol, straddle=True)
-    assert len(calls) == 2
+    if offset_in_tol <= 1 / 3:
+        assert len(calls) == 2
+        assert result.hi.s - result.lo.s == pytest.approx(2 * tol / 3,
+                                                          rel=1e-9)
+    else:
+        assert calls[1] < t_star
+        assert len(calls) <= 3
     assert_certified(result, gamma, tol)
-    assert result.hi.s - result.lo.s == pytest.approx(2 * tol / 3, rel=1e-9)
+
+
+@pytest.mark.parametrize('p', [1.0, 2.0, 3.5])
+def test_predict_stops_at_a_point_near_the_root(p):
+    # only the root is wanted: both ends, and a point within tol/3 of the
+    # root by its g and the slope; its secant predicts the root closely
+    tol = 2e-4
+    t_star = 5.94
+    calls, plain = [], []
+    start = math.log(1.5 * 0.7 * t_star)
+    result = bracket(power_gamma(t_star, p, calls), start, 2.0, tol,
+                     predict=True)
+    bracket(power_gamma(t_star, p, plain), start, 2.0, tol)
+    assert result.lo is not None and result.hi is not None
+    assert result.lo.gamma < 1.0 <= result.hi.gamma
+    assert min(abs(result.lo.g), abs(result.hi.g)) <= \
+        result.slope * tol / 3
+    assert abs(secant_root(result.lo, result.hi) - math.log(t_star)) \
+        <= tol / 3
+    assert len(calls) <= len(plain)
 
 
 def test_bracket_reports_failure():
@@ -140,9 +167,31 @@ def test_next_trial_bisects_when_stalled():
 
 
 def test_next_trial_stays_inside_the_bracket():
-    # secant root at 0.999, 0.1 % of the width from hi: clamped to 5 %
+    # secant root at 0.999, 0.1 % of the width from hi: tried there (a
+    # root that close to one end is where the next point pins it)
     lo, hi = point(0.0, -0.999), point(1.0, 0.001)
-    assert next_trial(lo, hi, 1.0, 1e-4, False) == pytest.approx(0.95)
+    assert next_trial(lo, hi, 1.0, 1e-4, False) == pytest.approx(0.999)
+    # a root within tol/3 of hi: tol/3 below it, so that one more
+    # evaluation closes the bracket
+    lo, hi = point(0.0, -(1 - 1e-5)), point(1.0, 1e-5)
+    assert next_trial(lo, hi, 1.0, 1e-4, False) == pytest.approx(
+        1 - 1e-5 - 1e-4 / 3, abs=1e-12)
+    # never closer to an end than min(5 % of the width, tol/3)
+    lo, hi = point(0.0, -1.0), point(1e-4, 1e-12)
+    s = next_trial(lo, hi, 1.0, 1e-3, False)
+    assert 0.05e-4 - 1e-15 <= s <= 0.95e-4 + 1e-15
+
+
+def test_next_trial_uses_the_points_nearest_the_root():
+    # g = 2 (s - 0.3) near the root, the far end lo on another branch: the
+    # ends' secant is off, the secant through the two nearest points is
+    # exact (tried there: 0.01 from hi, more than tol from either end)
+    tol = 1e-3
+    lo, hi = point(-1.0, -0.5), point(0.31, 0.02)
+    near = [lo, point(0.35, 0.1), hi]
+    s = next_trial(lo, hi, 2.0, tol, False, near)
+    assert s == pytest.approx(0.3, abs=1e-12)
+    assert abs(next_trial(lo, hi, 2.0, tol, False) - 0.3) > 0.005
 
 
 @pytest.mark.parametrize('end', ['lo', 'hi'])

@@ -342,17 +342,18 @@ def _cubic_extrema(y0, y1, g0, g1):
         r1 = np.where(qa != 0, q / qa, np.where(qb != 0, -qc / qb, 0.0))
         r2 = np.where(q != 0, qc / q, 0.0)
     real = disc >= 0
-    cands = [np.zeros_like(y0), np.ones_like(y0),
-             np.where(real, np.clip(np.nan_to_num(r1), 0.0, 1.0), 0.0),
-             np.where(real, np.clip(np.nan_to_num(r2), 0.0, 1.0), 0.0)]
-    S = np.stack(cands)
-    P = y0 + S * (a1 + S * (a2 + S * a3))
-    i_top = P.argmax(axis=0)[None]
-    i_bot = P.argmin(axis=0)[None]
-    top = np.take_along_axis(P, i_top, 0)[0]
-    bot = np.take_along_axis(P, i_bot, 0)[0]
-    return (top, np.take_along_axis(S, i_top, 0)[0], bot,
-            np.take_along_axis(S, i_bot, 0)[0])
+    # candidates: the ends and the real roots in [0, 1]; the first largest
+    # (smallest) wins, as argmax would pick it
+    top, s_top = y0.copy(), np.zeros_like(y0)
+    bot, s_bot = y0.copy(), np.zeros_like(y0)
+    for s, v in ((1.0, y1), *[
+            (c, y0 + c * (a1 + c * (a2 + c * a3))) for c in (
+                np.where(real, np.clip(np.nan_to_num(r), 0.0, 1.0), 0.0)
+                for r in (r1, r2))]):
+        up, down = v > top, v < bot
+        top, s_top = np.where(up, v, top), np.where(up, s, s_top)
+        bot, s_bot = np.where(down, v, bot), np.where(down, s, s_bot)
+    return top, s_top, bot, s_bot
 
 
 def trajectory_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,

@@ -153,11 +153,12 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
     """
     States at the samples of a ZOH input.
 
-    The recursion ``x_{k+1} = G x_k + H u_k`` is run in chunks of
-    ``_CHUNK`` samples: the chunk starts one after the other, the states
-    inside every chunk at once (powers of G and the impulse response,
-    products of at most ``_CHUNK`` factors, the same rounding as the plain
-    recursion).
+    The recursion ``x_{k+1} = G x_k + H u_k`` is run in chunks of m
+    samples (m about sqrt(N) / 1.4, from ``_CHUNK`` to ``4 _CHUNK``): the
+    chunk starts one after the other, the states inside every chunk at once
+    (powers of G and the impulse response by doubling, products of at most
+    m factors, so about the rounding of the plain recursion; the forced
+    part of every chunk in one matrix product).
 
     Parameters
     ----------
@@ -181,27 +182,32 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
     r = x0.shape[0]
     X = np.empty((N + 1, r))
     X[0] = x0
-    if N <= 2 * _CHUNK:
+    m = int(min(max(0.7 * N ** 0.5, _CHUNK), 4 * _CHUNK))
+    if N <= 2 * m:
         drive = np.outer(u, H)
         for k in range(N):
             X[k + 1] = G @ X[k] + drive[k]
         return X
-    m = _CHUNK
-    # powers G^1 .. G^m and impulse responses G^j H, j = 0 .. m-1
+    # powers G^1 .. G^m and impulse responses G^j H, j = 0 .. m-1, by
+    # doubling: G^(k+i+1) = G^(i+1) G^k
     P = np.empty((m, r, r))
     P[0] = G
     imp = np.empty((m, r))
     imp[0] = H
-    for j in range(1, m):
-        P[j] = G @ P[j - 1]
-        imp[j] = G @ imp[j - 1]
+    k = 1
+    while k < m:
+        n = min(k, m - k)
+        P[k:k + n] = P[:n] @ P[k - 1]
+        imp[k:k + n] = P[:n] @ imp[k - 1]
+        k += n
     chunks = N // m
     U = u[:chunks * m].reshape(chunks, m)
     # forced part inside each chunk: y[c, j] = sum_{i <= j} G^(j-i) H u_i
-    toe = np.zeros((m, m, r))
-    for j in range(m):
-        toe[j, :j + 1] = imp[j::-1]
-    forced = np.einsum('jir,ci->cjr', toe, U)          # (chunks, m, r)
+    lag = np.arange(m)[:, None] - np.arange(m)[None, :]
+    toe = imp[np.maximum(lag, 0)]                       # (j, i, r)
+    toe[lag < 0] = 0.0
+    forced = (U @ toe.transpose(1, 0, 2).reshape(m, m * r)).reshape(
+        chunks, m, r)
     start = x0.copy()
     for c in range(chunks):
         X[c * m + 1:(c + 1) * m + 1] = P @ start + forced[c]
@@ -211,7 +217,7 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
     return X
 
 
-_CHUNK = 64
+_CHUNK = 16
 
 
 class Propagator:

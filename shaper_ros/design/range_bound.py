@@ -188,8 +188,10 @@ class BoxModel:
         lam, Q = np.linalg.eigh(0.5 * (Kt + Kt.T))
         s = np.sqrt(np.maximum(lam, 0.0) + self.alpha)
         S, Sinv = (Q * s) @ Q.T, (Q / s) @ Q.T
-        W = scipy.linalg.block_diag(S @ self.L.T, self.L.T)
-        Winv = scipy.linalg.block_diag(self.Linv.T @ Sinv, self.Linv.T)
+        n = self.L.shape[0]
+        W, Winv = np.zeros((2 * n, 2 * n)), np.zeros((2 * n, 2 * n))
+        W[:n, :n], W[n:, n:] = S @ self.L.T, self.L.T
+        Winv[:n, :n], Winv[n:, n:] = self.Linv.T @ Sinv, self.Linv.T
         return W, Winv
 
     def found(self, p) -> tuple[np.ndarray, float]:
@@ -316,21 +318,27 @@ class BoxModel:
         """Bound of E(tf) on the box and its value at the centre (J)."""
         plant = self.spec.plant
         rs = plant.state_dim
+        n = plant.n
         d = m.size
-        dz = [end[:rs] - self.xf] + [end[b * rs:(b + 1) * rs]
-                                     for b in range(1, blocks(d))]
-        om0 = scipy.linalg.block_diag(plant.matrices(self.values(m))[2],
-                                      plant.mass)
-        om1 = [scipy.linalg.block_diag(K1, 0 * plant.mass) for K1 in self.K1]
-        eye = np.eye(d, dtype=int)
+        nb = blocks(d)
+        dz = end.reshape(nb, rs).copy()
+        dz[0] -= self.xf
+        # Omega(p) = Omega(m) + sum_i delta_i Omega_i, Omega = diag(K, M):
+        # the quadratic forms of every pair of blocks at once
+        K = plant.matrices(self.values(m))[2]
+        om0 = np.zeros((rs, rs))
+        om0[:n, :n], om0[n:, n:] = K, plant.mass
+        q0 = dz @ om0 @ dz.T
+        q1 = [dz[:, :n] @ K1 @ dz[:, :n].T for K1 in self.K1]
         g: dict[tuple, float] = {}
-        for a, za in enumerate(dz):
-            for b, zb in enumerate(dz):
+        for a in range(nb):
+            for b in range(nb):
                 e = self.exps[a] + self.exps[b]
-                g[tuple(e)] = g.get(tuple(e), 0.0) + za @ om0 @ zb
+                g[tuple(e)] = g.get(tuple(e), 0.0) + q0[a, b]
                 for i in range(d):
-                    key = tuple(e + eye[i])
-                    g[key] = g.get(key, 0.0) + za @ om1[i] @ zb
+                    e[i] += 1
+                    g[tuple(e)] = g.get(tuple(e), 0.0) + q1[i][a, b]
+                    e[i] -= 1
         g0 = g.pop(tuple(np.zeros(d, int)), 0.0)
         if d == 1:
             coefs = np.zeros(6)
@@ -349,10 +357,13 @@ class BoxModel:
                 size = float(np.prod(r ** np.array(e)))
                 gmax += (max(v, 0.0) if all(k % 2 == 0 for k in e)
                          else abs(v)) * size
-        om_delta = [np.asarray(q) - m for q in vertices]
-        omega = max(math.sqrt(max(float(np.linalg.eigvalsh(
-            Winv.T @ (om0 + sum(di * o for di, o in zip(dv, om1))) @ Winv
-        ).max()), 0.0)) for dv in om_delta)
+        omega = 0.0
+        for q in vertices:
+            om = om0.copy()
+            for di, K1 in zip(np.asarray(q) - m, self.K1):
+                om[:n, :n] += di * K1
+            omega = max(omega, math.sqrt(max(float(np.linalg.eigvalsh(
+                Winv.T @ om @ Winv).max()), 0.0)))
         e_up = 0.5 * (math.sqrt(max(gmax, 0.0)) + omega * rho) ** 2
         return e_up, 0.5 * max(float(g0), 0.0)
 

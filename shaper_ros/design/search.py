@@ -109,15 +109,20 @@ def secant_root(lo: TrialPoint, hi: TrialPoint) -> float:
 
 
 def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
-               tol: float, stalled: bool) -> float:
+               tol: float, stalled: bool,
+               near: Sequence[TrialPoint] = ()) -> float:
     """
     Return the next log tf to try.
 
-    With both ends, aim just past the secant root (by tol/3) on the side
-    that lets one more evaluation close the bracket, kept 5 % of the width
-    inside it; bisect when secant steps stall or g is equal at both ends.
-    With one end, step along ``slope`` to just past the estimated root, by
-    at least tol/2 and at most 1 (a factor e in tf).
+    With both ends, aim just past the estimated root (by tol/3) on the side
+    that lets one more evaluation close the bracket, kept
+    ``min(5 % of the width, tol/3)`` inside it; bisect when steps stall
+    or g is equal at both ends.  The estimate is the secant through the
+    two points of ``near`` closest to the root (the last ones: superlinear
+    where one end of the bracket stays far) when it falls inside the
+    bracket, else the secant through the ends.  With one end, step along
+    ``slope`` to just past the estimated root, by at least tol/2 and at
+    most 1 (a factor e in tf).
 
     Parameters
     ----------
@@ -128,7 +133,9 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
     tol : float
         Width of log tf that closes the bracket.
     stalled : bool
-        The last secant steps did not halve the bracket.
+        The last steps did not halve the bracket.
+    near : sequence of TrialPoint, optional
+        The points tried so far.
 
     Returns
     -------
@@ -140,13 +147,18 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
         if stalled or hi.g == lo.g:
             return lo.s + 0.5 * width
         est = secant_root(lo, hi)
+        close = sorted(near, key=lambda p: abs(p.g))[:2]
+        if len(close) == 2 and close[0].g != close[1].g:
+            guess = secant_root(*close)
+            if lo.s < guess < hi.s:
+                est = guess
         if hi.s - (est - tol / 3) <= tol:
             trial = est - tol / 3
         elif (est + tol / 3) - lo.s <= tol:
             trial = est + tol / 3
         else:
             trial = est
-        margin = 0.05 * width
+        margin = min(0.05 * width, tol / 3)
         return min(max(trial, lo.s + margin), hi.s - margin)
     if lo is not None:
         est = lo.s - lo.g / slope
@@ -156,13 +168,16 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
 
 
 def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
-            max_evals: int = 60, straddle: bool = False) -> Bracket:
+            max_evals: int = 60, straddle: bool = False,
+            predict: bool = False) -> Bracket:
     """
     Find lo (gamma < 1) and hi (gamma >= 1) with hi.s - lo.s <= tol.
 
     With ``straddle`` (a good prediction ``s0`` of the root, from coarser
-    levels) the first two trials are ``s0 + tol/3`` and ``s0 - tol/3``:
-    two evaluations close the bracket when the prediction is within tol/3.
+    levels) the first trial is ``s0 + tol/3``, and the second ``s0 -
+    tol/3`` unless the first one's g and ``slope`` put the root below it:
+    two evaluations close the bracket when the prediction is within tol/3,
+    and a prediction further off costs no evaluation on the wrong side.
 
     Parameters
     ----------
@@ -178,24 +193,30 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
         Most evaluations of ``gamma``.
     straddle : bool, optional
         Start on both sides of ``s0``.
+    predict : bool, optional
+        Only the root's position is wanted (a coarse level of the ladder):
+        stop, with both ends known, at a point whose ``|g| / slope`` is at
+        most ``tol / 3``, however wide the bracket.
 
     Returns
     -------
     Bracket
         ``lo`` or ``hi`` is None when gamma did not cross 1 within
         ``max_evals`` evaluations; the width exceeds ``tol`` only when
-        ``max_evals`` ran out.
+        ``max_evals`` ran out or with ``predict``.
 
     """
     lo = hi = None
     s = s0 + tol / 3 if straddle else s0
     widths: list[float] = []
+    tried: list[TrialPoint] = []
     for count in range(max_evals):
         value, ok, payload = gamma(math.exp(s))
         if not ok:
             return Bracket(lo, hi, slope, payload)
         g = math.log(max(value, 1e-300))
         p = TrialPoint(s, g, value, payload)
+        tried.append(p)
         if g >= 0:
             hi = p if hi is None or s < hi.s else hi
         else:
@@ -210,10 +231,16 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
         stalled = len(widths) >= 3 and widths[-1] > 0.5 * widths[-3]
         if stalled:
             widths.clear()
-        if straddle and count == 0 and hi is not None:
+        if predict and lo is not None and hi is not None and \
+                abs(g) <= slope * tol / 3:
+            # a point this close to the root pins it for a prediction
+            return Bracket(lo, hi, slope, None)
+        if straddle and count == 0 and hi is not None and \
+                hi.s - hi.g / slope >= s0 - tol / 3:
+            # the slope puts the root inside the straddle: its other side
             s = s0 - tol / 3
             continue
-        s = next_trial(lo, hi, slope, tol, stalled)
+        s = next_trial(lo, hi, slope, tol, stalled, tried)
         # give up 12 (a factor e^12 in tf) from the start: upward while
         # every trial was infeasible, downward while every one was feasible
         if (hi is None and s > s0 + GIVE_UP) or \

@@ -198,7 +198,7 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         lo, hi, slope, failure = bracket(
             lambda tf: reach(Grid.uniform(tf, n)),
             predict_root(roots, n, s_pred), slope, tol,
-            straddle=bool(roots))
+            straddle=bool(roots), predict=n != levels[-1])
         if failure is not None:
             return _failed(spec, failure, log, n)
         if lo is None or hi is None:
