@@ -62,6 +62,7 @@ _TERMS = 4
 _DEPTH = 6
 _MAX_SPLIT = 16
 _MAX_POINTS = 2_000_000
+_FACTORIALS = np.array([math.factorial(j) for j in range(_TERMS)], float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,6 +199,7 @@ class _Model:
             powers.append(row)
             row = row @ Ab
         self.taylor = np.stack(powers[:_TERMS])         # (J, p, r+1)
+        self.taylor_stack = self.taylor.reshape(-1, r + 1).T  # (r+1, J p)
         self.tail = np.linalg.norm(powers[_TERMS] * scale[None, :], axis=1)
         self.cache: dict = {}
 
@@ -305,10 +307,9 @@ def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
         zm = np.concatenate([Xs[sel] @ G.T + u[sel, None] * H,
                              u[sel, None]], axis=1)        # (k, r+1)
         half = 0.5 * float(hk)
-        m4 = np.zeros((zm.shape[0], p))
-        for j in range(_TERMS):
-            m4 += np.abs(zm @ model.taylor[j].T) * (
-                half ** j / math.factorial(j))
+        # every Taylor term in one product: (k, J p), weighted, summed
+        terms = np.abs(zm @ model.taylor_stack).reshape(-1, _TERMS, p)
+        m4 = (half ** np.arange(_TERMS) / _FACTORIALS) @ terms
         znorm = np.linalg.norm(zm / model.scale[None, :], axis=1)
         tail = (half ** _TERMS / math.factorial(_TERMS)
                 * math.exp(min(model.norm * half, 700.0)))

@@ -345,12 +345,12 @@ class BoxModel:
             coefs[0] = g0
             for (k,), v in g.items():
                 coefs[k] += v
-            poly = np.polynomial.Polynomial(coefs)
+            P = np.polynomial.polynomial
             # every root's real part, clipped: extra candidates cannot
             # overshoot
-            cand = np.r_[-r[0], r[0],
-                         np.clip(poly.deriv().roots().real, -r[0], r[0])]
-            gmax = float(poly(cand).max())
+            cand = np.r_[-r[0], r[0], np.clip(
+                P.polyroots(P.polyder(coefs)).real, -r[0], r[0])]
+            gmax = float(P.polyval(cand, coefs).max())
         else:
             gmax = g0
             for e, v in g.items():
