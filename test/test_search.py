@@ -183,15 +183,20 @@ def test_next_trial_stays_inside_the_bracket():
 
 
 def test_next_trial_uses_the_points_nearest_the_root():
-    # g = 2 (s - 0.3) near the root, the far end lo on another branch: the
-    # ends' secant is off, the secant through the two nearest points is
-    # exact (tried there: 0.01 from hi, more than tol from either end)
+    # s(g) = 0.3 + g/2 - g^2/8 near the root (at s = 0.3), a far point on
+    # another branch: through the three points nearest the root the
+    # inverse quadratic is exact, the ends' secant and the nearest two's
+    # are not (tried there: more than tol from either end)
     tol = 1e-3
-    lo, hi = point(-1.0, -0.5), point(0.31, 0.02)
-    near = [lo, point(0.35, 0.1), hi]
+
+    def near_root(g):
+        return point(0.3 + g / 2 - g * g / 8, g)
+    lo, hi = near_root(-0.04), near_root(0.02)
+    near = [point(-1.0, -0.5), near_root(0.1), lo, hi]
     s = next_trial(lo, hi, 2.0, tol, False, near)
     assert s == pytest.approx(0.3, abs=1e-12)
-    assert abs(next_trial(lo, hi, 2.0, tol, False) - 0.3) > 0.005
+    assert abs(secant_root(lo, hi) - 0.3) > 1e-5
+    assert abs(next_trial(lo, hi, 2.0, tol, False) - 0.3) > 1e-5
 
 
 @pytest.mark.parametrize('end', ['lo', 'hi'])

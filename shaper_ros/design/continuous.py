@@ -347,7 +347,7 @@ def _cubic_extrema(y0, y1, g0, g1):
     # (smallest) wins, as argmax would pick it
     top, s_top = y0.copy(), np.zeros_like(y0)
     bot, s_bot = y0.copy(), np.zeros_like(y0)
-    for s, v in ((1.0, y1), *[
+    for s, v in ((1.0, y0 + (a1 + (a2 + a3))), *[
             (c, y0 + c * (a1 + c * (a2 + c * a3))) for c in (
                 np.where(real, np.clip(np.nan_to_num(r), 0.0, 1.0), 0.0)
                 for r in (r1, r2))]):

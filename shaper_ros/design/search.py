@@ -108,6 +108,25 @@ def secant_root(lo: TrialPoint, hi: TrialPoint) -> float:
     return lo.s - lo.g * (hi.s - lo.s) / (hi.g - lo.g)
 
 
+def _inverse_quadratic(points: Sequence[TrialPoint]) -> float | None:
+    """
+    Return the s at g = 0 of the polynomial s(g) through the points.
+
+    Two points: the secant; three: inverse quadratic interpolation.  None
+    with fewer points or equal g.
+    """
+    if len(points) < 2 or len({p.g for p in points}) < len(points):
+        return None
+    est = 0.0
+    for a in points:
+        term = a.s
+        for b in points:
+            if b is not a:
+                term *= b.g / (b.g - a.g)
+        est += term
+    return est
+
+
 def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
                tol: float, stalled: bool,
                near: Sequence[TrialPoint] = ()) -> float:
@@ -147,11 +166,12 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
         if stalled or hi.g == lo.g:
             return lo.s + 0.5 * width
         est = secant_root(lo, hi)
-        close = sorted(near, key=lambda p: abs(p.g))[:2]
-        if len(close) == 2 and close[0].g != close[1].g:
-            guess = secant_root(*close)
-            if lo.s < guess < hi.s:
+        close = sorted(near, key=lambda p: abs(p.g))[:3]
+        for guess in (_inverse_quadratic(close), _inverse_quadratic(
+                close[:2])):
+            if guess is not None and lo.s < guess < hi.s:
                 est = guess
+                break
         if hi.s - (est - tol / 3) <= tol:
             trial = est - tol / 3
         elif (est + tol / 3) - lo.s <= tol:
