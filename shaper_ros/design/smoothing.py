@@ -54,6 +54,9 @@ from .spec import DesignSpec
 # Minimax: F is held at F (1 + F_TOL) (or the slack): the LP's F is a
 # vertex the solver reaches to its tolerance.
 F_TOL = 1e-6
+# Point rows the design's basis does not know start in the smoothing LP
+# if its answer is this close to their bounds (units of the bound).
+KEEP_TOL = 1e-9
 # A change of the force larger than this fraction of input_limit is a
 # switch.
 SWITCH_TOL = 1e-6
@@ -143,15 +146,120 @@ def _points_in(dlp: DesignLP) -> int:
     return sum(1 for name in dlp.lp.rows if name.startswith('points['))
 
 
-def _warm_basis(design, dlp: DesignLP, added: int):
+def _held(status: list, act: np.ndarray, lo: np.ndarray, up: np.ndarray
+          ) -> np.ndarray:
+    """
+    Rows to keep: nonbasic in the design's basis (active), or with no
+    status there (added after its last solve) and within KEEP_TOL of a
+    bound at its answer.
+    """
+    import highspy
+    basic = highspy.HighsBasisStatus.kBasic
+    known = np.array([t is not None for t in status], bool)
+    held = np.array([t is not None and t != basic for t in status], bool)
+    near = (act > up - KEEP_TOL) | (act < lo + KEEP_TOL)
+    return held | (~known & near)
+
+
+def _per_point(keep: np.ndarray, count: int) -> np.ndarray:
+    """A point is kept if any of its rows (one or two per point) is."""
+    return keep.reshape(-1, count).any(axis=0) if count else keep
+
+
+@dataclass
+class _Start:
+    """The smoothing LP's rows and start, from the design's answer."""
+
+    tv: DesignLP                # the TV LP, its slack limit rows left out
+    rows: list                  # point rows to add: (count, i, j, v, lo, up)
+    points: PointSet            # the points of the LP's rows
+    basis: object               # HiGHS basis or None
+
+
+def _start(spec: DesignSpec, tv: DesignLP, points: PointSet, built: int,
+           phase: str | None, design) -> _Start:
+    """
+    Choose the limit rows the smoothing LP starts with, and its basis.
+
+    Where limits are imposed lazily (``phase``), the rows of limits whose
+    slacks are basic in the design's final basis are left out (see
+    :func:`_held`): in the continuous convention every output and point
+    row (the lazy loop checks every time), at samples only the point rows
+    (the loop checks the samples without rows).  A smaller basis takes the simplex to the
+    least variation in fewer and cheaper iterations; the lazy loop adds
+    back any row the smoothed profile needs.  Without a design to start
+    from every row stays.
+    """
+    tf = tv.final_time
+    groups = points.groups
+    nr_tv, nv_tv = tv.lp.shape
+    m = tv.grid.count - 1
+    nr, nv = nr_tv - m, nv_tv - 2 * m
+    ok = design is not None and design[0] is not None and \
+        len(design[0].col_status) == nv
+    if not ok or phase is None:
+        rows = [tv.point_rows(spec, tv.limits[n], f * tf)
+                for n, f in groups[built:]]
+        return _Start(tv, rows, PointSet(list(groups)), _warm_basis(
+            design, tv, np.ones(nr, bool), sum(r[0] for r in rows)))
+    z = np.r_[design[1], np.zeros(2 * m)]
+    lp = tv.lp
+    act = lp.matrix @ z
+    status = list(design[0].row_status)
+    keep = np.ones(nr, bool)
+    kept = []
+    prefixes = ('points[',) if phase == 'samples' else \
+        ('points[', 'output[', 'objective[')
+    for name, sl in lp.rows.items():
+        if sl.stop > nr or not name.startswith(prefixes):
+            continue
+        held = _held(status[sl], act[sl], lp.row_lower[sl],
+                     lp.row_upper[sl])
+        if name.startswith('points['):
+            n, f = groups[int(name[7:-1])]
+            one = _per_point(held, f.size)
+            kept.append((n, f[one]))
+            held = np.tile(one, held.size // f.size)
+        keep[sl] = held
+    rows, added = [], []
+    offset = nr
+    for n, f in groups[built:]:
+        count, i, j, v, lo, up = tv.point_rows(spec, tv.limits[n], f * tf)
+        mine = status[offset:offset + count]
+        mine += [None] * (count - len(mine))
+        offset += count
+        act = sp.csr_matrix((v, (i, j)), shape=(count, nv_tv)) @ z
+        one = _per_point(_held(mine, act, lo, up), f.size)
+        held = np.tile(one, count // f.size)
+        added += [t for t, k in zip(mine, held) if k]
+        sel = held[i]
+        index = np.cumsum(held) - 1
+        rows.append((int(held.sum()), index[i[sel]], j[sel], v[sel],
+                     lo[held], up[held]))
+        kept.append((n, f[one]))
+    if not keep.all():
+        mask = np.r_[keep, np.ones(m, bool)]
+        nk = int(keep.sum())
+        tv = replace(tv, lp=LinearProgram(
+            cost=lp.cost, matrix=lp.matrix.tocsr()[mask].tocsc(),
+            row_lower=lp.row_lower[mask], row_upper=lp.row_upper[mask],
+            col_lower=lp.col_lower, col_upper=lp.col_upper,
+            columns=lp.columns,
+            rows={'design': slice(0, nk), 'tv': slice(nk, nk + m)}))
+    return _Start(tv, rows, PointSet([g for g in kept if g[1].size]),
+                  _warm_basis(design, tv, keep, added))
+
+
+def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added):
     """
     Extend the design's final basis to the smoothing LP, or None.
 
     The design's vertex stays a vertex: of each pair ``p_j, q_j`` the one
     that carries ``w_(j+1) - w_j`` is basic, the new equality rows are
-    nonbasic, the rows of points the design's LP did not have are basic
-    (their slacks).  The basis is primal feasible (gamma >= 1 and F below
-    its level are allowed), so the simplex starts from the LP's answer.
+    nonbasic, the rows left out were basic (slack), and the rows of points
+    the design's LP did not have are basic (their slacks).  The basis is
+    primal feasible (gamma >= 1 and F below its level are allowed), so the
+    simplex starts from the LP's answer.
 
     Parameters
     ----------
@@ -159,8 +267,11 @@ def _warm_basis(design, dlp: DesignLP, added: int):
         The design's last basis and solution.
     dlp : DesignLP
         The smoothing LP (before the point rows).
-    added : int
-        Rows of point groups appended after it.
+    keep : ndarray of bool
+        Which of the design LP's rows the smoothing LP holds.
+    added : int or list
+        The point rows appended after it: their count (all basic), or the
+        design's status of each (None: basic).
 
     """
     if design is None or design[0] is None:
@@ -170,17 +281,21 @@ def _warm_basis(design, dlp: DesignLP, added: int):
     S = highspy.HighsBasisStatus
     nr_tv, nv_tv = dlp.lp.shape
     m = dlp.grid.count - 1
-    nr, nv = nr_tv - m, nv_tv - 2 * m
+    nr, nv = keep.size, nv_tv - 2 * m
     cols, rows = list(basis.col_status), list(basis.row_status)
-    if len(cols) != nv or not nr <= len(rows) <= nr + added:
+    if isinstance(added, int):
+        if len(rows) > nr + added:
+            return None
+        added = rows[nr:] + [None] * (added - len(rows) + nr)
+    if len(cols) != nv or len(rows) < nr:
         return None
     w = x[dlp.inputs]
     up = np.diff(w) >= 0
     new = highspy.HighsBasis()
     new.col_status = cols + [S.kBasic if u else S.kLower for u in up] \
         + [S.kLower if u else S.kBasic for u in up]
-    new.row_status = rows[:nr] + [S.kLower] * m + rows[nr:] \
-        + [S.kBasic] * (nr + added - len(rows))
+    new.row_status = [s for s, k in zip(rows[:nr], keep) if k] \
+        + [S.kLower] * m + [S.kBasic if s is None else s for s in added]
     new.valid = True
     return new
 
@@ -211,22 +326,21 @@ def _solve(spec: DesignSpec, dlp: DesignLP, points: PointSet, built: int,
     Solve the smoothing LP; impose the limits lazily in ``phase``.
 
     The point groups from ``built`` on (found after the LP ``dlp`` was
-    built) are added first; ``design`` is the design's (basis, x) to start
-    from.  Returns (solution x or None, why not, solves).
+    built) are added first (those near their limits, see :func:`_start`);
+    ``design`` is the design's (basis, x) to start from.  Returns
+    (solution x or None, why not, solves).
     """
+    start = _start(spec, dlp, points, built, phase, design)
+    dlp = start.tv
     session = LPSession(dlp.lp, replace(spec.design.solver_options(
         crossover=True, prefer='simplex'), warm_options=_warm_options(dlp)))
-    tf = dlp.final_time
-    added = 0
-    for n, frac in points.groups[built:]:
-        count, i, j, v, lo, up = dlp.point_rows(spec, dlp.limits[n],
-                                                frac * tf)
-        session.add_rows(lo, up, i, j, v)
-        added += count
-    sol = session.solve(warm_basis=_warm_basis(design, dlp, added))
+    for count, i, j, v, lo, up in start.rows:
+        if count:
+            session.add_rows(lo, up, i, j, v)
+    sol = session.solve(warm_basis=start.basis)
     solves = 1
     if sol.ok and phase is not None:
-        out = solve_lazy(spec, dlp, session, points, models, sol,
+        out = solve_lazy(spec, dlp, session, start.points, models, sol,
                          continuous=phase == 'continuous')
         solves += out.rounds
         if out.solution.ok and not out.converged:
