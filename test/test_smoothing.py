@@ -27,6 +27,7 @@ import scipy.sparse as sp
 
 from shaper_ros import paper
 from shaper_ros.design import design_profile, smoothing, spec_from_dict
+from shaper_ros.design import tv_lp as smoothing_lp
 
 N_PAPER = 200              # the paper's plant at N = 200 keeps the LPs small
 DENSE = 32                 # points per interval of the dense simulation
@@ -420,3 +421,51 @@ def test_search_over_n_is_smoothed_in_continuous_time():
     assert np.abs(X[-1] - TARGET).max() <= 1e-6
     report = result.to_dict()
     assert report['total_variation'] < report['total_variation_lp']
+
+
+def test_smoothing_starts_without_the_slack_rows(monkeypatch):
+    # the reach LP with continuous limits starts without the rows whose
+    # slacks were basic in the design's final basis (the result is the
+    # least variation: test_variation_is_the_least_at_that_time)
+    seen = []
+    start = smoothing.smoothing_start
+
+    def spy(spec, tv, points, built, *args):
+        out = start(spec, tv, points, built, *args)
+        every = tv.lp.shape[0] + sum(
+            tv.point_rows(spec, tv.limits[n], f * tv.final_time)[0]
+            for n, f in points.groups[built:])
+        seen.append((every, out.tv.lp.shape[0] + sum(r[0]
+                                                     for r in out.rows)))
+        return out
+    monkeypatch.setattr(smoothing, 'smoothing_start', spy)
+    result = design_profile(spec_from_dict(case_data('chain')))
+    assert result.ok and 'least total variation' in \
+        result.extra['smoothing']['message']
+    (every, held), = seen
+    assert held < every
+
+
+@pytest.mark.parametrize('name', ['nonrobust_continuous', 'chain'])
+def test_rows_left_out_come_back_where_needed(monkeypatch, name):
+    # every droppable row left out: the lazy loop must add back what the
+    # smoothed profile needs, so it still meets every limit in continuous
+    # time and has the least variation
+    monkeypatch.setattr(smoothing_lp, 'held_rows',
+                        lambda status, *args: np.zeros(len(status), bool))
+    data = case_data(name)
+    result = design_profile(spec_from_dict(data))
+    assert result.ok, result.message
+    assert result.profile is not result.raw_profile
+    assert result.extra['smoothing']['lp_solves'] > 1
+    A, B, limits, target = model(data)
+    u = result.profile.values
+    _, X, _ = fine_states(A, B, u, result.sample_time, np.zeros(A.shape[0]),
+                          DENSE)
+    for row, lo, up in limits:
+        bound = max(abs(lo), abs(up))
+        assert (X @ row).max() <= up + 1e-6 * bound
+        assert (X @ row).min() >= lo - 1e-6 * bound
+    tv = float(np.abs(np.diff(u)).sum())
+    least = reference_variation(data, result)
+    assert least * (1 - TV_REL) <= tv <= least * (1 + TV_REL)

@@ -109,6 +109,21 @@ def _timed(spec, repeat: int):
     return result, statistics.median(walls), statistics.median(cpus)
 
 
+def _timed_pair(spec, plain, repeat: int):
+    """Time ``spec`` and ``plain`` alternately: result, wall, cpu, wall."""
+    walls, cpus, plain_walls, result = [], [], [], None
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = design_profile(spec)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        t0 = time.perf_counter()
+        design_profile(plain)
+        plain_walls.append(time.perf_counter() - t0)
+    return (result, statistics.median(walls), statistics.median(cpus),
+            statistics.median(plain_walls))
+
+
 def _value(result, name: str) -> float:
     return result.objective if name == 'minimax' else result.final_time
 
@@ -132,10 +147,13 @@ def run_case(name: str, N: int, args, say, tf_robust: float | None,
     """Time one design at one N; its references and the baseline."""
     say(f'{name} N = {N}: project')
     spec = _spec(name, N, tf_robust, 'continuous', smoothing='tv')
-    result, wall, cpu = _timed(spec, args.repeat)
-    # the same design without the smoothing stage: what smoothing adds
-    _, plain_wall, _ = _timed(_spec(name, N, tf_robust, 'continuous',
-                                    smoothing='none'), args.repeat)
+    # the same design without the smoothing stage: what smoothing adds;
+    # the two run alternately, so a load that changes meanwhile falls on
+    # both (run one after the other, the ratio swung from -58 % to +160 %
+    # on a shared machine)
+    result, wall, cpu, plain_wall = _timed_pair(
+        spec, _spec(name, N, tf_robust, 'continuous', smoothing='none'),
+        args.repeat)
     smoothing = result.extra.get('smoothing', {})
     row = {'design': name, 'N': N, 'status': result.status,
            'project_seconds': wall, 'project_cpu_seconds': cpu,

@@ -121,16 +121,17 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
     """
     Choose the limit rows the smoothing LP starts with, and its basis.
 
-    Where limits are imposed lazily (``phase``), the rows of limits whose
-    slacks are basic in the design's final basis are left out (see
-    :func:`held_rows`): in the continuous convention every output and
-    point row (the lazy loop checks every time), at samples only the point
-    rows (the loop checks the samples without rows).  A smaller basis
-    takes the simplex to the least variation in fewer and cheaper
-    iterations; the lazy loop adds back any row the smoothed profile
-    needs.  Without a design to start from, and in the minimax LP, every
-    row stays (on the paper's minimax design the rows left out cost more
-    iterations than they save).
+    With continuous-time limits (imposed lazily, ``phase`` continuous) the
+    reach LP's output and point rows whose slacks are basic in the
+    design's final basis are left out (see :func:`held_rows`): the lazy
+    loop checks every time and adds back any the smoothed profile needs.
+    The smaller basis takes the simplex to the least variation in fewer
+    and cheaper iterations (the paper's time-optimal design at N = 6000:
+    2085 rows instead of 4063, the solve 0.064 s instead of 0.075 s; at
+    N = 20 000 the stage 0.09 s instead of 0.20 s).  Without a design to
+    start from, with limits at the samples, and in the minimax LP (whose
+    rows left out cost more iterations than they save on the paper's
+    minimax design) every row stays.
 
     Parameters
     ----------
@@ -144,7 +145,8 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
     built : int
         Point groups in ``tv`` as built.
     phase : str or None
-        ``continuous``, ``samples`` (limits imposed lazily) or None.
+        How the limits are imposed lazily: ``continuous``, ``samples`` or
+        None (not at all).
     design : (basis, x) or None
         The design's final basis and solution.
 
@@ -159,8 +161,9 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
     m = tv.grid.count - 1
     nr, nv = nr_tv - m, nv_tv - 2 * m
     ok = design is not None and design[0] is not None and \
-        len(design[0].col_status) == nv
-    if not ok or phase is None or tv.kind != 'reach':
+        len(design[0].col_status) == nv and \
+        len(design[0].row_status) >= nr
+    if not ok or phase != 'continuous' or tv.kind != 'reach':
         rows = [tv.point_rows(spec, tv.limits[n], f * tf)
                 for n, f in groups[built:]]
         return Start(tv, rows, PointSet(list(groups)), _warm_basis(
@@ -171,10 +174,8 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
     status = list(design[0].row_status)
     keep = np.ones(nr, bool)
     kept = []
-    prefixes = ('points[',) if phase == 'samples' else \
-        ('points[', 'output[', 'objective[')
     for name, sl in lp.rows.items():
-        if sl.stop > nr or not name.startswith(prefixes):
+        if sl.stop > nr or not name.startswith(('points[', 'output[')):
             continue
         held = held_rows(status[sl], act[sl], lp.row_lower[sl],
                          lp.row_upper[sl])
