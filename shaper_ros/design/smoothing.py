@@ -23,6 +23,14 @@ q``).  Above N = 1000 the force is held over groups of samples
 values, which is the profile's own (it changes only between groups), and
 the least among profiles held on those groups.
 
+The LP (:mod:`~shaper_ros.design.tv_lp`) is solved by the primal simplex
+from the design's final vertex, without the bound perturbation, and for
+the reach LPs without the limit rows whose slacks are basic there (the
+lazy loop adds back those the smoothed profile needs): on the paper's
+designs at N = 500 to 20 000 the stage adds 17 to 41 % to a design's time
+(minimax at N = 20 000 34 to 64 %, the machine shared) where it added
+28 to 186 % (shaper-bench, ``+smooth``).
+
 The smoothed profile is verified and certified like the LP's
 (:func:`~shaper_ros.design.checks.verify_reach`,
 :func:`~shaper_ros.design.checks.verify_minimax`,
@@ -40,16 +48,16 @@ import time
 from typing import Mapping, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 
 from .checks import certify_limits, verify_minimax, verify_reach
 from .force_profile import Profile
 from .formulation import DesignLP, reach_lp
 from .grid import final_steps, Grid
 from .lazy import PointSet, solve_lazy
-from .lp import INF, LinearProgram
+from .lp import INF
 from .session import LPSession
 from .spec import DesignSpec
+from .tv_lp import points_in, smoothing_start, tv_lp, warm_options
 
 # Minimax: F is held at F (1 + F_TOL) (or the slack): the LP's F is a
 # vertex the solver reaches to its tolerance.
@@ -101,132 +109,28 @@ class Smoothed:
     level: float | None = None
 
 
-def _tv_lp(dlp: DesignLP, bounds: Mapping[int, tuple[float, float]]
-           ) -> DesignLP:
-    """
-    Return the design LP with the total-variation objective.
-
-    Columns ``p, q >= 0`` (K - 1 each) and rows ``w_(j+1) - w_j - p_j + q_j
-    = 0`` are appended (every earlier column and row keeps its index);
-    the columns in ``bounds`` get those bounds, every other cost is zero.
-    """
-    lp = dlp.lp
-    nr, nv = lp.shape
-    w0 = dlp.inputs.start
-    m = dlp.grid.count - 1
-    j = np.arange(m)
-    rows = sp.csr_matrix(
-        (np.r_[np.ones(m), -np.ones(m), -np.ones(m), np.ones(m)],
-         (np.r_[j, j, j, j],
-          np.r_[w0 + j + 1, w0 + j, nv + j, nv + m + j])),
-        shape=(m, nv + 2 * m))
-    matrix = sp.vstack([sp.hstack([lp.matrix, sp.csc_matrix((nr, 2 * m))]),
-                        rows]).tocsc()
-    col_lower = np.r_[lp.col_lower, np.zeros(2 * m)]
-    col_upper = np.r_[lp.col_upper, np.full(2 * m, INF)]
-    for col, (lo, up) in bounds.items():
-        col_lower[col], col_upper[col] = lo, up
-    scale = 1.0 / max(m, 1)     # objective of order one
-    new = LinearProgram(
-        cost=np.r_[np.zeros(nv), np.full(2 * m, scale)], matrix=matrix,
-        row_lower=np.r_[lp.row_lower, np.zeros(m)],
-        row_upper=np.r_[lp.row_upper, np.zeros(m)],
-        col_lower=col_lower, col_upper=col_upper,
-        columns={**lp.columns, 'tv_up': slice(nv, nv + m),
-                 'tv_down': slice(nv + m, nv + 2 * m)},
-        rows={**lp.rows, 'tv': slice(nr, nr + m)})
-    return replace(dlp, lp=new)
-
-
-def _points_in(dlp: DesignLP) -> int:
-    """Return how many point groups the LP was built with."""
-    return sum(1 for name in dlp.lp.rows if name.startswith('points['))
-
-
-def _warm_basis(design, dlp: DesignLP, added: int):
-    """
-    Extend the design's final basis to the smoothing LP, or None.
-
-    The design's vertex stays a vertex: of each pair ``p_j, q_j`` the one
-    that carries ``w_(j+1) - w_j`` is basic, the new equality rows are
-    nonbasic, the rows of points the design's LP did not have are basic
-    (their slacks).  The basis is primal feasible (gamma >= 1 and F below
-    its level are allowed), so the simplex starts from the LP's answer.
-
-    Parameters
-    ----------
-    design : (basis, x) or None
-        The design's last basis and solution.
-    dlp : DesignLP
-        The smoothing LP (before the point rows).
-    added : int
-        Rows of point groups appended after it.
-
-    """
-    if design is None or design[0] is None:
-        return None
-    import highspy
-    basis, x = design
-    S = highspy.HighsBasisStatus
-    nr_tv, nv_tv = dlp.lp.shape
-    m = dlp.grid.count - 1
-    nr, nv = nr_tv - m, nv_tv - 2 * m
-    cols, rows = list(basis.col_status), list(basis.row_status)
-    if len(cols) != nv or not nr <= len(rows) <= nr + added:
-        return None
-    w = x[dlp.inputs]
-    up = np.diff(w) >= 0
-    new = highspy.HighsBasis()
-    new.col_status = cols + [S.kBasic if u else S.kLower for u in up] \
-        + [S.kLower if u else S.kBasic for u in up]
-    new.row_status = rows[:nr] + [S.kLower] * m + rows[nr:] \
-        + [S.kBasic] * (nr + added - len(rows))
-    new.valid = True
-    return new
-
-
-def _warm_options(dlp: DesignLP) -> tuple:
-    """
-    Return the HiGHS options of the first solve, from the design's vertex.
-
-    The primal simplex (the basis is primal feasible, the objective new).
-    Measured on the paper's designs at N = 500 and 2000 (shaper-bench):
-    Dantzig pricing and no scaling (the LP is scaled already: modal
-    coordinates) take the minimax LP in half the time; devex, and no
-    scaling with sensitivity states, are the faster on the reach LP.
-    """
-    if dlp.kind == 'minimax':
-        return (('simplex_strategy', 4),
-                ('simplex_primal_edge_weight_strategy', 0),
-                ('simplex_scale_strategy', 0))
-    sensitivities = dlp.blocks[0].model.n_sens > 0
-    return (('simplex_strategy', 4),
-            ('simplex_primal_edge_weight_strategy', 1)) + (
-        (('simplex_scale_strategy', 0),) if sensitivities else ())
-
-
 def _solve(spec: DesignSpec, dlp: DesignLP, points: PointSet, built: int,
            models: Sequence, phase: str | None, design=None):
     """
     Solve the smoothing LP; impose the limits lazily in ``phase``.
 
-    The point groups from ``built`` on (found after the LP ``dlp`` was
-    built) are added first; ``design`` is the design's (basis, x) to start
-    from.  Returns (solution x or None, why not, solves).
+    The LP starts with the rows :func:`~shaper_ros.design.tv_lp.\
+smoothing_start` chooses (of the point groups from ``built`` on, found
+    after the LP ``dlp`` was built, those the design's answer holds) from
+    ``design``, the design's (basis, x).  Returns (solution x or None, why
+    not, solves).
     """
+    start = smoothing_start(spec, dlp, points, built, phase, design)
+    dlp = start.tv
     session = LPSession(dlp.lp, replace(spec.design.solver_options(
-        crossover=True, prefer='simplex'), warm_options=_warm_options(dlp)))
-    tf = dlp.final_time
-    added = 0
-    for n, frac in points.groups[built:]:
-        count, i, j, v, lo, up = dlp.point_rows(spec, dlp.limits[n],
-                                                frac * tf)
-        session.add_rows(lo, up, i, j, v)
-        added += count
-    sol = session.solve(warm_basis=_warm_basis(design, dlp, added))
+        crossover=True, prefer='simplex'), warm_options=warm_options(dlp)))
+    for count, i, j, v, lo, up in start.rows:
+        if count:
+            session.add_rows(lo, up, i, j, v)
+    sol = session.solve(warm_basis=start.basis)
     solves = 1
     if sol.ok and phase is not None:
-        out = solve_lazy(spec, dlp, session, points, models, sol,
+        out = solve_lazy(spec, dlp, session, start.points, models, sol,
                          continuous=phase == 'continuous')
         solves += out.rounds
         if out.solution.ok and not out.converged:
@@ -310,10 +214,10 @@ def smooth_reach(spec: DesignSpec, sens: Sequence[str], dlp: DesignLP,
                        margin=dlp.margin)
         note = f' at tf = {grid.final_time:.6g} s (slack {slack:g})'
         design = None
-    built = _points_in(dlp)
+    built = points_in(dlp)
     # gamma >= 1: the least variation has gamma = 1 (w / gamma varies
     # less), and the design's answer is a feasible start
-    tv = _tv_lp(dlp, {dlp.scalar: (1.0, INF)})
+    tv = tv_lp(dlp, {dlp.scalar: (1.0, INF)})
     models = [(*spec.plant.state_space(), spec.move.state('start'))]
     x, why, solves = _solve(spec, tv, points, built, models,
                             'continuous' if continuous else None, design)
@@ -363,10 +267,10 @@ def smooth_minimax(spec: DesignSpec, dlp: DesignLP, points: PointSet,
     continuous = opts.limits == 'continuous'
     level = F * (1 + max(F_TOL, opts.smoothing_slack))
     points = PointSet(list(points.groups))
-    tv = _tv_lp(dlp, {dlp.scalar: (0.0, level)})
+    tv = tv_lp(dlp, {dlp.scalar: (0.0, level)})
     x0 = spec.move.state('start')
     models = [(*spec.plant.state_space(v), x0) for v in samples]
-    x, why, solves = _solve(spec, tv, points, _points_in(dlp), models,
+    x, why, solves = _solve(spec, tv, points, points_in(dlp), models,
                             'continuous' if continuous else 'samples',
                             design)
     values = None if x is None else tv.profile_values(x)
