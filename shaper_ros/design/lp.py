@@ -302,21 +302,26 @@ def _highs_for(lp: LinearProgram, attempt: str, options: SolverOptions):
         h.setOptionValue('solver', 'simplex')
     if attempt == 'simplex-nopresolve':
         h.setOptionValue('presolve', 'off')
-    model = highspy.HighsLp()
     nr, nv = lp.shape
-    model.num_col_ = nv
-    model.num_row_ = nr
-    model.col_cost_ = lp.cost
-    model.col_lower_ = lp.col_lower
-    model.col_upper_ = lp.col_upper
-    model.row_lower_ = lp.row_lower
-    model.row_upper_ = lp.row_upper
-    model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    model.a_matrix_.start_ = lp.matrix.indptr
-    model.a_matrix_.index_ = lp.matrix.indices
-    model.a_matrix_.value_ = lp.matrix.data
-    h.passModel(model)
+    A = lp.matrix
+    # the overload of arrays: filling a HighsLp's fields converts them
+    # element by element (0.6 ms for an LP of 750 rows, this 10 us);
+    # integrality 0: every column continuous
+    h.passModel(
+        nv, nr, A.nnz, int(highspy.MatrixFormat.kColwise),
+        int(highspy.ObjSense.kMinimize), 0.0, _f64(lp.cost),
+        _f64(lp.col_lower), _f64(lp.col_upper), _f64(lp.row_lower),
+        _f64(lp.row_upper), _i32(A.indptr), _i32(A.indices), _f64(A.data),
+        np.zeros(nv, np.int32))
     return h
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _i32(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int32)
 
 
 def run_highs(h, lp) -> tuple[str, Any, int]:
