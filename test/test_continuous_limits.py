@@ -24,6 +24,7 @@ import scipy.linalg
 from shaper_ros import paper
 from shaper_ros.design import (design_profile, lazy, output_bounds,
                                parameter_samples, spec_from_dict)
+from shaper_ros.design import time_optimal
 from shaper_ros.design.checks import certify_limits
 from shaper_ros.nodes.worker import run_design
 
@@ -301,3 +302,47 @@ def test_node_refuses_a_profile_file_that_breaks_the_limit(strong_force,
     path2 = tmp_path / 'continuous.csv'
     strong_force['continuous'].profile.to_csv(path2)
     assert run_design(strict, str(path2))['ok'] is True
+
+
+@pytest.mark.parametrize('method', ['time_optimal', 'robust'])
+def test_seeded_continuous_search_matches_the_unseeded(method, monkeypatch):
+    # the first continuous LP starts with the points where the sample-only
+    # answer breaks the limits; the lazy loop from no points is the
+    # reference: the same certified final time to the search tolerance
+    spec = paper.benchmark_spec(method, intervals=500, limits='continuous',
+                                smoothing='coast')
+    seeded = design_profile(spec)
+    assert seeded.status == 'optimal', seeded.message
+    assert 'seeded' in seeded.search[-1].algorithm
+    monkeypatch.setattr(time_optimal, 'seed_points', lambda *a: 0)
+    plain = design_profile(spec)
+    assert plain.status == 'optimal', plain.message
+    assert 'seeded' not in plain.search[-1].algorithm
+    tol = spec.design.time_tolerance
+    assert abs(np.log(seeded.final_time / plain.final_time)) <= tol
+    assert _peak(seeded.raw_profile, DEFLECTION) <= 0.15 * (1 + REL)
+
+
+def test_basis_with_rows_starts_the_larger_lp():
+    # max x + y on the unit box, then x + y <= 1.5 inserted before the
+    # last row: the old vertex (1, 1) extended by a basic slack is
+    # accepted and the warm solve finds the optimum 1.5 (by hand)
+    import scipy.sparse as sp
+    from shaper_ros.design.lp import LinearProgram, solve_lp, SolverOptions
+    from shaper_ros.design.session import basis_with_rows
+
+    def lp(rows, lo, up):
+        return LinearProgram(
+            cost=np.array([-1.0, -1.0]), matrix=sp.csc_matrix(rows),
+            row_lower=np.array(lo, float), row_upper=np.array(up, float),
+            col_lower=np.zeros(2), col_upper=np.ones(2), columns={},
+            rows={})
+    small = lp([[1.0, 0.0], [0.0, 1.0]], [-9, -9], [9, 9])
+    first = solve_lp(small, SolverOptions(algorithm='simplex'))
+    assert first.ok and first.objective == pytest.approx(-2.0)
+    big = lp([[1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [-9, -9, -9],
+             [9, 1.5, 9])
+    warm = solve_lp(big, SolverOptions(algorithm='simplex'),
+                    warm_basis=basis_with_rows(first.basis, 1, 1))
+    assert warm.ok and warm.algorithm == 'warm', warm.message
+    assert warm.objective == pytest.approx(-1.5, abs=1e-9)

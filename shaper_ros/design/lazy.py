@@ -314,5 +314,20 @@ def solve_lazy(spec: DesignSpec, dlp: DesignLP, session: LPSession,
                        iterations)
 
 
+def seed_points(spec: DesignSpec, dlp: DesignLP, x: np.ndarray,
+                models: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                points: PointSet) -> int:
+    """
+    Add to ``points`` where solution ``x`` of ``dlp`` exceeds its levels.
+
+    The points a lazy loop would add first, taken from a solution of a
+    nearby LP (the sample-only answer at nearly the same final time): the
+    next LP starts with them.  Returns how many were added.
+    """
+    new, _ = check(spec, dlp, x, models)
+    return sum(points.add(n, times / dlp.final_time).size
+               for n, times in new)
+
+
 __all__ = ['MARGIN', 'ADD_TOL', 'BOUND_TOL', 'PointSet', 'LazyOutcome',
-           'level_of', 'check', 'solve_lazy']
+           'level_of', 'check', 'solve_lazy', 'seed_points']

@@ -131,4 +131,21 @@ class LPSession:
                        seconds=time.perf_counter() - t0)
 
 
-__all__ = ['LPSession']
+def basis_with_rows(basis: Any, at: int, count: int) -> Any:
+    """
+    Return a HiGHS basis with ``count`` basic rows inserted at row ``at``.
+
+    Rows the old vertex holds strictly (their slacks basic) leave it a
+    vertex of the larger LP, so a dual simplex starts there.
+    """
+    import highspy
+    out = highspy.HighsBasis()
+    rows = list(basis.row_status)
+    out.col_status = list(basis.col_status)
+    out.row_status = rows[:at] + [highspy.HighsBasisStatus.kBasic] * count \
+        + rows[at:]
+    out.valid = True
+    return out
+
+
+__all__ = ['LPSession', 'basis_with_rows']

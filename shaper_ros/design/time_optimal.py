@@ -40,14 +40,14 @@ from .discrete import sensitivity_system
 from .force_profile import Profile
 from .formulation import DesignLP, reach_lp
 from .grid import EXACT_LEVEL, final_steps, Grid
-from .lazy import MARGIN, PointSet, solve_lazy
+from .lazy import MARGIN, PointSet, seed_points, solve_lazy
 from .lp import LPSolution
 from .plant import rigid_body_time
 from .result import (DesignResult, finish_design, Progress, SearchPoint,
                      smoothing_mode, solve_totals, SolveLog)
 from .search import (bracket, integer_bracket, predict_root,
                      resolution_levels, secant_root, TrialPoint)
-from .session import LPSession
+from .session import basis_with_rows, LPSession
 from .smoothing import smooth_reach
 from .spec import DesignSpec
 
@@ -70,6 +70,8 @@ class _Reach:
         self.basis = basis
         self.log = log
         self.points = points
+        # points put in ``points`` before the first solve (for its note)
+        self.seeded = 0
         self.models = [(*spec.plant.state_space(), spec.move.state('start'))]
 
     def __call__(self, grid: Grid) -> tuple[float, bool, object]:
@@ -100,7 +102,9 @@ class _Reach:
                     message=f'the continuous-time limits still fail by '
                             f'{out.excess:.2e} of a bound after '
                             f'{out.rounds} rounds of added points')
-            note = f' (+{out.added} points, {out.rounds} re-solves)'
+            seeded = f'{self.seeded} seeded, ' if self.seeded else ''
+            self.seeded = 0
+            note = f' ({seeded}+{out.added} points, {out.rounds} re-solves)'
             seconds += out.lp_seconds
             iterations += out.iterations
         if sol.basis is not None:
@@ -214,8 +218,18 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         + (f' ({steps.size} force values)' if steps.size < intervals
            else ''))
     points = PointSet()
-    creach = _Reach(spec, sens, log, points, basis=reach.basis)
     uniform = steps.size == intervals
+    basis = reach.basis
+    if uniform and basis is not None:
+        # the sample-only answer at the bracket's feasible end (nearly the
+        # same final time) shows where the first continuous LP needs points
+        dlp_s, sol_s = hi.payload
+        count = seed_points(spec, dlp_s, sol_s.x, reach.models, points)
+        rows, cols = basis[1]
+        basis = (basis_with_rows(basis[0], dlp_s.lp.rows['terminal'].start,
+                                 count), (rows + count, cols))
+    creach = _Reach(spec, sens, log, points, basis=basis)
+    creach.seeded = points.count
     tol = opts.time_tolerance
 
     def gamma(tf: float):
