@@ -483,6 +483,31 @@ def test_out_of_order_and_far_stamps_are_exact_and_bounded():
         expected).max())
 
 
+def test_a_force_sent_before_a_timeout_drop_keeps_its_own_timeout():
+    # 1 N from t0; no command for 0.2 s: dropped at t0 + 0.2 s.  A force
+    # of 1 N sent at t0 + 0.15 s arrives at t0 + 0.3 s: the drop is taken
+    # back and the force drops 0.2 s after its own stamp (what the
+    # simulator does): 1 N over [t0, t0 + 0.35 s] in all
+    t0, ms = 10 ** 12, 1_000_000
+    sim = ForceIntegrator(Propagator(A, B), np.zeros(4), t0, 1e6, 500 * ms)
+    sim.apply(1.0, t0, t0)
+    sim.propagate(t0 + 210 * ms)
+    sim.drop(t0 + 200 * ms)
+    sim.propagate(t0 + 300 * ms)
+    sim.apply(1.0, t0 + 150 * ms, t0 + 300 * ms)
+    assert sim.dropped_at == t0 + 200 * ms
+    assert sim.undo_drop() and sim.dropped_at is None and sim.u == 1.0
+    x = sim.x.copy()
+    assert sim.undo_drop() and np.all(sim.x == x)   # nothing to take back
+    sim.propagate(t0 + 360 * ms)
+    sim.drop(t0 + 350 * ms)
+    sim.propagate(t0 + 500 * ms)
+    expected = reference([(1.0, t0, t0), (0.0, t0 + 350 * ms, t0 + 350 * ms)],
+                         t0, 500 * ms, t0 + 500 * ms)
+    assert np.abs(sim.x - expected).max() < 1e-12
+    assert sim.x[2] + sim.x[3] == pytest.approx(0.35, rel=1e-9)  # N s
+
+
 def test_a_state_that_leaves_the_finite_range_is_reset():
     class Exploding:
         """A propagator whose steps overflow (what must never leak)."""

@@ -23,7 +23,7 @@ No ROS import here.
 
 from __future__ import annotations
 
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 import math
 
 import numpy as np
@@ -65,6 +65,8 @@ class ForceIntegrator:
         Time of the state (ns).
     applied_stamp : int
         Time the last applied force acts from (ns).
+    dropped_at : int or None
+        Time of the last :meth:`drop` (ns), until it is undone.
     state_resets : int
         Times the state had to be reset (not finite or out of range).
 
@@ -87,6 +89,7 @@ class ForceIntegrator:
         self._stamps = [self.t]
         self._forces = [0.0]
         self.applied_stamp = self.t
+        self.dropped_at: int | None = None
 
     def set_model(self, propagator, x0: np.ndarray, t_ns: int) -> None:
         """Propagate to ``t_ns`` on the old model, then switch to the new."""
@@ -155,7 +158,30 @@ class ForceIntegrator:
 
     def drop(self, t_ns: int) -> bool:
         """Set the force to zero from ``t_ns`` (the command timeout)."""
-        return self._change(0.0, max(int(t_ns), self._stamps[0]))
+        self.dropped_at = max(int(t_ns), self._stamps[0])
+        return self._change(0.0, self.dropped_at)
+
+    def undo_drop(self) -> bool:
+        """
+        Take the last :meth:`drop` back: the force before it acts on.
+
+        For a force sent before the drop that arrived after it: its own
+        timeout runs from its stamp (superposition, as for a late force).
+        False if the state had to be reset.
+        """
+        stamp, self.dropped_at = self.dropped_at, None
+        j = bisect_left(self._stamps, stamp) if stamp is not None else 0
+        if not 0 < j < len(self._stamps) or self._stamps[j] != stamp:
+            return True                 # pruned, or never made
+        du = self._forces[j - 1] - self._forces[j]
+        dx = self._step(self.t - stamp)[1] * du
+        if j + 1 < len(self._stamps):
+            dx = dx - self._step(self.t - self._stamps[j + 1])[1] * du
+        else:
+            self.u = self._forces[j - 1]
+        self.x = self.x + dx
+        del self._stamps[j], self._forces[j]
+        return self._checked()
 
     def _change(self, value: float, stamp: int) -> bool:
         if stamp >= self.t and stamp >= self._stamps[-1]:

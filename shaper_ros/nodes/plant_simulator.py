@@ -295,8 +295,13 @@ class PlantSimulator(Node):
             if outcome in (APPLIED, CLAMPED):
                 self.received += 1
                 # the timeout counts from the time the force acts from:
-                # it acts for command_timeout whatever the latency
-                self._last_cmd = max(self._last_cmd, self._sim.applied_stamp)
+                # it acts for command_timeout whatever the latency, also
+                # when it was sent before a drop it arrived after
+                applied = self._sim.applied_stamp
+                if self._timed_out and self._sim.dropped_at is not None \
+                        and self._last_cmd < applied < self._sim.dropped_at:
+                    ok = self._sim.undo_drop() and ok
+                self._last_cmd = max(self._last_cmd, applied)
                 back = self._timed_out
                 self._timed_out = False
                 if outcome == CLAMPED:
