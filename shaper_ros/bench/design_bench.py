@@ -99,28 +99,27 @@ def _spec(name: str, N: int, tf_robust: float | None, limits: str,
                                 **paper.MINIMAX1, **design)
 
 
+def _run(spec) -> tuple:
+    """Design ``spec`` once: result, wall and CPU seconds."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    result = design_profile(spec)
+    return result, time.perf_counter() - t0, time.process_time() - c0
+
+
 def _timed(spec, repeat: int):
-    walls, cpus, result = [], [], None
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        result = design_profile(spec)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-    return result, statistics.median(walls), statistics.median(cpus)
+    runs = [_run(spec) for _ in range(repeat)]
+    return (runs[-1][0], statistics.median(r[1] for r in runs),
+            statistics.median(r[2] for r in runs))
 
 
 def _timed_pair(spec, plain, repeat: int):
     """Time ``spec`` and ``plain`` alternately: result, wall, cpu, wall."""
-    walls, cpus, plain_walls, result = [], [], [], None
+    runs, plain_walls = [], []
     for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        result = design_profile(spec)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-        t0 = time.perf_counter()
-        design_profile(plain)
-        plain_walls.append(time.perf_counter() - t0)
-    return (result, statistics.median(walls), statistics.median(cpus),
+        runs.append(_run(spec))
+        plain_walls.append(_run(plain)[1])
+    return (runs[-1][0], statistics.median(r[1] for r in runs),
+            statistics.median(r[2] for r in runs),
             statistics.median(plain_walls))
 
 
