@@ -227,12 +227,12 @@ def test_simulated_response_matches_offline_prediction(system, k):
                                           rel=1e-6, abs=1e-12)
     # (2) on the profile's clock: each message carries the sample of a
     # tick at or before its send stamp (the start event is stamped with
-    # the first tick's deadline), in order; none lost unless dropped
-    during = (src >= t0) & (src <= t0 + int(tf * 1e9) + 10 ** 7)
+    # the first tick's deadline), in order, out to the profile's end (the
+    # zero of sample N, then idle zeros); none lost unless dropped
     ts = profile.sample_time
     samples = [float(v) for v in profile.values] + [0.0]   # N: zero
-    at = 0
-    for stamp, v in zip(src[during], val[during]):
+    at, sent, end = 0, [], None
+    for stamp, v in zip(src[src >= t0], val[src >= t0]):
         if v != samples[at]:
             # the next sample with this value (greedy: the earliest it can
             # be, so the time check below is the weakest one that must hold)
@@ -242,20 +242,23 @@ def test_simulated_response_matches_offline_prediction(system, k):
         # never before its sample's time (0.1 ms: the wall clock read for
         # the start stamp against the send stamp)
         assert at * ts <= (stamp - t0) * 1e-9 + 1e-4, (at, stamp - t0)
+        sent.append(v)
         if at == len(samples) - 1:
+            end = (stamp - t0) * 1e-9
             break
-    assert at == len(samples) - 1            # the profile went out to its end
+    assert end is not None, (f'the profile stopped at sample {at} of '
+                             f'{len(samples) - 1}', run['complete'])
     if run['complete']['delivery']['dropped'] == 0:
-        sent = val[during]
         changes = [b for a, b in zip(sent, sent[1:]) if b != a]
         want = [b for a, b in zip(samples, samples[1:]) if b != a]
-        assert changes[:len(want)] == want
+        assert changes == want
     # (3) the design itself, simulated here: paper section 6 and Table 1
     _, Xp, _ = fine_states(A, B, profile.values, ts, np.zeros(4), 32)
     predicted = float(np.abs(Xp @ DEFLECTION).max())
     print(f'k = {k}: peak {run["peak"]:.6f} measured, {sent_peak:.6f} as '
           f'sent, {predicted:.6f} designed; delivery '
-          f'{run["complete"]["delivery"]}')
+          f'{run["complete"]["delivery"]}; the zero at tf sent '
+          f'{(end - tf) * 1e3:.3f} ms after its deadline')
     if k == 1.0:
         # the deflection held at 0.15 (post-processed)
         assert predicted == pytest.approx(0.15, rel=1e-3)

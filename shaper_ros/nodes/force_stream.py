@@ -338,8 +338,9 @@ class ForceStream:
                     k = m.clock.index_at(tau)
                     value = m.values[k] if k < len(m.values) else 0.0
                     if k >= len(m.values):
-                        self._m = None
-                        done = (m.tag, DeliveryStats.of(m.late, m.dropped))
+                        # summarized after the zero is sent (sorting the
+                        # lateness of 6000 ticks takes a millisecond)
+                        self._m, done = None, m
                         idle_next = now + self._period
                     else:
                         m.dropped += m.clock.ticks_between(
@@ -349,7 +350,8 @@ class ForceStream:
                     return
             if done is not None:
                 try:
-                    self._on_complete(*done)
+                    self._on_complete(done.tag, DeliveryStats.of(
+                        done.late, done.dropped))
                 except Exception as exc:  # noqa: B902 - reported, goes on
                     self._report(exc)
 
