@@ -84,13 +84,20 @@ def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> int:
         return proc.wait()
 
 
-def _ros2(install: Path, command: str, tries: int = 3) -> str:
-    """Run a ros2 command; retry while the graph is still discovering."""
+def _ros2(install: Path, command: str, tries: int = 3,
+          until=lambda out: True) -> str:
+    """
+    Run a ros2 command; retry while the graph is still discovering.
+
+    A command that exits 0 is retried while ``until(output)`` is false:
+    ``ros2 node list`` succeeds with the nodes discovered so far, which
+    on a busy machine may be some of them only.
+    """
     out = ''
     for _ in range(tries):
         done = CLI.run(_sourced(install, command), _env(), timeout=120)
         out = done.stdout + done.stderr
-        if done.returncode == 0:
+        if done.returncode == 0 and until(out):
             return out
         time.sleep(1.0)
     raise AssertionError(f'{command}: {out[-1500:]}')
@@ -159,8 +166,8 @@ def test_xml_launch_starts_both_nodes(workspace, ros, tmp_path):
         with spinning(probe):
             wait_for(lambda: len(forces) > 20 and len(states) > 20, 120,
                      what='both launched nodes publishing under /lx')
-            out = _ros2(workspace, 'ros2 node list')
-            assert '/lx/shaper' in out and '/lx/plant_simulator' in out, out
+            _ros2(workspace, 'ros2 node list', tries=10, until=lambda out:
+                  '/lx/shaper' in out and '/lx/plant_simulator' in out)
             out = _ros2(workspace, 'ros2 param get /lx/shaper publish_rate')
             assert '100.0' in out, out
     finally:

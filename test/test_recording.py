@@ -81,6 +81,15 @@ def run_maneuver(probe, k: float) -> None:
              what=f'1.5 s of states after maneuver {maneuver}')
 
 
+def written_since(bag: Path, t_ns: int) -> bool:
+    """Tell whether ``bag`` (being written) holds a state logged after t_ns."""
+    try:
+        return any(m.log_time_ns > t_ns
+                   for m in read_bag(bag, ['/joint_states']))
+    except (OSError, ValueError):       # not started, or a record half out
+        return False
+
+
 def recorders_subscribed(probe, count: int) -> bool:
     """Tell whether ``count`` recorders subscribe to every topic of TOPICS."""
     return all(sum(info.node_name == 'shaper_recorder' for info in
@@ -115,6 +124,13 @@ def recorded(ros, tmp_path_factory):
             for k in (1.0, 0.7):
                 run_maneuver(probe, k)
             forces = list(probe.messages['/force'])
+            # what the probe has received, recorder b has written (its
+            # chunks close max_chunk_seconds after their first message, but
+            # a busy machine can hold its drain back): only later messages
+            # go with the kill
+            t_seen = time.time_ns()
+            wait_for(lambda: written_since(bag_b, t_seen), 60, period=0.5,
+                     what='recorder b to write the messages of the maneuvers')
             t_kill = time.time_ns()
             rec_b.send_signal(signal.SIGKILL)
             rec_b.wait(timeout=10)
@@ -402,8 +418,8 @@ def test_killed_recording_is_analyzable(recorded):
     assert len(cut.maneuvers) == len(full.maneuvers) == 2
     for m, n in zip(full.maneuvers, cut.maneuvers):
         assert n.index == m.index
-        # the same messages: the same figures (the last chunk, lost, was
-        # more than 0.25 s after the last maneuver)
+        # the same messages: the same figures (what the kill lost came
+        # after every maneuver's states had been written)
         assert n.measured['max_output'] == m.measured['max_output']
         assert n.measured['residual_energy'] == \
             m.measured['residual_energy']
