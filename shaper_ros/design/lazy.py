@@ -13,8 +13,10 @@ more than ``ADD_TOL`` of the limit's bound anywhere in [0, tf].
 
 In the continuous convention the LP's limit rows sit ``MARGIN`` of the
 bound inside the limits, so the solver's own tolerances and ``ADD_TOL``
-land inside the limit: a profile accepted here holds the limits exactly
-up to rounding.
+(most of the margin: a round of re-solving that would only move the
+output from 0.8 to 0.2 of the margin inside the limit buys nothing) land
+inside the limit: a profile accepted here holds the limits exactly up to
+rounding.
 
 The points are kept as fractions of tf (:class:`PointSet`) and carried to
 the next trial final time and the next resolution: where the limits were
@@ -40,7 +42,7 @@ from .spec import DesignSpec
 # LP's level by more than ADD_TOL of the bound; the interpolation error of
 # the bounds is kept below BOUND_TOL of it.
 MARGIN = 1e-6
-ADD_TOL = 2e-7
+ADD_TOL = 8e-7
 BOUND_TOL = 1e-8
 # In the samples convention, sample rows are added where a sample exceeds
 # its level by this much.

@@ -364,7 +364,9 @@ class BoxModel:
                 om[:n, :n] += di * K1
             omega = max(omega, math.sqrt(max(float(np.linalg.eigvalsh(
                 Winv.T @ om @ Winv).max()), 0.0)))
-        e_up = 0.5 * (math.sqrt(max(gmax, 0.0)) + omega * rho) ** 2
+        root = math.sqrt(max(float(gmax), 0.0)) + omega * rho
+        # past floating point (a fuzzed spec) the bound is inf: no warning
+        e_up = 0.5 * root * root if root < 1e150 else math.inf
         return e_up, 0.5 * max(float(g0), 0.0)
 
 
