@@ -64,9 +64,10 @@ def test_bracket_on_power_law(t_star, p, start_factor, tol):
     s_star = math.log(t_star)
     assert result.lo.s - 1e-12 <= s_star <= result.hi.s + 1e-12
     # a safeguarded secant on a linear log gamma needs few evaluations once
-    # both ends are known; from one end it steps along the given slope 2,
-    # which creeps up on a root of a flatter gamma (p < 2)
-    assert evaluations <= (12 if p >= 2.0 else 50)
+    # both ends are known; from one end it steps along the given slope 2
+    # once, then along the secant of its last two trials (exact here), so
+    # a flatter or steeper gamma (p = 0.5, 5) costs no more
+    assert evaluations <= 8
 
 
 @pytest.mark.parametrize('t_star', [0.7, 6.6])
@@ -121,8 +122,9 @@ def test_predict_stops_at_a_point_near_the_root(p):
     bracket(power_gamma(t_star, p, plain), start, 2.0, tol)
     assert result.lo is not None and result.hi is not None
     assert result.lo.gamma < 1.0 <= result.hi.gamma
+    # (a trial lands exactly tol/3 past the root: equal up to rounding)
     assert min(abs(result.lo.g), abs(result.hi.g)) <= \
-        result.slope * tol / 3
+        result.slope * tol / 3 * (1 + 1e-9)
     assert abs(secant_root(result.lo, result.hi) - math.log(t_star)) \
         <= tol / 3
     assert len(calls) <= len(plain)

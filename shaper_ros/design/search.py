@@ -136,12 +136,12 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
     With both ends, aim just past the estimated root (by tol/3) on the side
     that lets one more evaluation close the bracket, kept
     ``min(5 % of the width, tol/3)`` inside it; bisect when steps stall
-    or g is equal at both ends.  The estimate is the secant through the
-    two points of ``near`` closest to the root (the last ones: superlinear
-    where one end of the bracket stays far) when it falls inside the
-    bracket, else the secant through the ends.  With one end, step along
-    ``slope`` to just past the estimated root, by at least tol/2 and at
-    most 1 (a factor e in tf).
+    or g is equal at both ends.  The estimate is the inverse quadratic
+    through the three points of ``near`` closest to the root (or the
+    secant through the two closest) when it falls inside the bracket, else
+    the secant through the ends.  With one end, step along ``slope`` to
+    just past the estimated root, by at least tol/2 and at most 1 (a
+    factor e in tf).
 
     Parameters
     ----------
@@ -206,7 +206,9 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
     s0 : float
         First log tf to try (or the predicted root, with ``straddle``).
     slope : float
-        Estimate of d log gamma / d log tf (> 0) for the first steps.
+        Estimate of d log gamma / d log tf (> 0) for the first step; while
+        only one end is known, the later steps follow the secant of the
+        last two trials.
     tol : float
         Largest width of the bracket in log tf (relative width in tf).
     max_evals : int, optional
@@ -236,6 +238,14 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
             return Bracket(lo, hi, slope, payload)
         g = math.log(max(value, 1e-300))
         p = TrialPoint(s, g, value, payload)
+        if tried and (lo is None or hi is None) and \
+                (g >= 0) == (tried[-1].g >= 0) and s != tried[-1].s:
+            # one end so far: the secant of the last two trials is the
+            # slope to step along (a given slope creeps where log gamma is
+            # flatter, overshoots where it is steeper)
+            step = (g - tried[-1].g) / (s - tried[-1].s)
+            if 0.0 < step < math.inf:
+                slope = step
         tried.append(p)
         if g >= 0:
             hi = p if hi is None or s < hi.s else hi
