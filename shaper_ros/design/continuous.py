@@ -90,7 +90,7 @@ class OutputBounds:
 
     def peak(self) -> np.ndarray:
         """Largest |y| bound over all intervals per output, shape (p,)."""
-        return np.maximum(self.upper.max(axis=0), -self.lower.min(axis=0))
+        return np.maximum(self.upper.max(axis=-2), -self.lower.min(axis=-2))
 
 
 def output_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
@@ -150,6 +150,60 @@ def output_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
     return _bounds(model, X[:-1], X[1:], u, h, tol, above, below, 0)
 
 
+def output_bounds_batch(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
+                        X: np.ndarray, u: np.ndarray, lengths,
+                        tolerance) -> OutputBounds:
+    """
+    :func:`output_bounds` of b models driven by one input, at once.
+
+    Parameters
+    ----------
+    A : ndarray, shape (b, r, r)
+        System matrices.
+    B : ndarray, shape (b, r)
+        Input vectors.
+    rows : ndarray, shape (b, p, r)
+        Output rows of every model.
+    X : ndarray, shape (b, K + 1, r)
+        Exact states of every model at the interval ends.
+    u : ndarray, shape (K,)
+        Input held on each interval.
+    lengths : float or ndarray, shape (K,)
+        Interval lengths (s).
+    tolerance : float or ndarray, shape (b, p)
+        Largest acceptable interpolation error per model and output.
+
+    Returns
+    -------
+    OutputBounds
+        Arrays of shape (b, K, p): those of :func:`output_bounds` on every
+        model (``above`` and ``below`` by default; the intervals of all
+        models are bounded together, those of a model that need refining
+        refined on their own).
+
+    """
+    A, B, C, X = (np.asarray(a, float) for a in (A, B, rows, X))
+    u = np.asarray(u, float)
+    h = np.broadcast_to(np.asarray(lengths, float), (u.size,)).copy()
+    tol = np.broadcast_to(np.asarray(tolerance, float), C.shape[:-1])
+    model = _Model(A, B, C)
+    if (_first_split(model.norm.max(initial=0.0), h) > 1).any():
+        each = [output_bounds(A[i], B[i], C[i], X[i], u, h, tol[i])
+                for i in range(A.shape[0])]
+        return OutputBounds(*(np.stack([getattr(ob, name) for ob in each])
+                              for name in _FIELDS))
+    out, above, below = _level(model, X[:, :-1], X[:, 1:], u, h, None, None)
+    for i in range(A.shape[0]):
+        # refines model i's arrays in place (views of the stacked ones)
+        _refine(model.select(i), OutputBounds(
+            *(getattr(out, name)[i] for name in _FIELDS)), X[i, :-1], u, h,
+            tol[i], above[i], below[i], 0)
+    return out
+
+
+_FIELDS = ('upper', 'lower', 'at_upper', 'at_lower', 'error')
+
+
 def _first_split(norm: float, h: np.ndarray) -> np.ndarray:
     """Parts each interval is split into first (see :func:`first_split`)."""
     # intervals long against the dynamics are split first, so that the
@@ -174,22 +228,30 @@ def first_split(A: np.ndarray, B: np.ndarray, length: float,
 
 
 class _Model:
-    """Powers of the augmented matrix and its balancing, computed once."""
+    """
+    Powers of the augmented matrix and its balancing, computed once.
+
+    A stack of models (``A`` of shape (b, r, r), ``B`` (b, r), ``C`` (b,
+    p, r)) gives the same attributes with the leading axis b;
+    :meth:`select` returns one of them.
+    """
 
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
-        r = A.shape[0]
+        batch, r = A.shape[:-2], A.shape[-1]
         self.A, self.B, self.C = A, B, C
-        Ab = np.zeros((r + 1, r + 1))
-        Ab[:r, :r] = A
-        Ab[:r, r] = B
-        _, (scale, _) = scipy.linalg.matrix_balance(Ab, permute=False,
-                                                    separate=True)
+        Ab = np.zeros(batch + (r + 1, r + 1))
+        Ab[..., :r, :r] = A
+        Ab[..., :r, r] = B
+        scale = np.array([scipy.linalg.matrix_balance(
+            a, permute=False, separate=True)[1][0]
+            for a in Ab.reshape(-1, r + 1, r + 1)]).reshape(batch + (r + 1,))
         scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
         self.scale = scale
-        self.norm = float(np.linalg.norm(Ab / scale[:, None] * scale[None, :],
-                                         2))
-        cb = np.zeros((C.shape[0], r + 1))
-        cb[:, :r] = C
+        norm = np.linalg.norm(Ab / scale[..., :, None] * scale[..., None, :],
+                              2, axis=(-2, -1))
+        self.norm = float(norm) if not batch else norm
+        cb = np.zeros(C.shape[:-1] + (r + 1,))
+        cb[..., :r] = C
         # rows cbar Abar^(4 + j), j = 0 .. _TERMS (the last for the tail)
         powers = []
         row = cb
@@ -198,10 +260,22 @@ class _Model:
         for _ in range(_TERMS + 1):
             powers.append(row)
             row = row @ Ab
-        self.taylor = np.stack(powers[:_TERMS])         # (J, p, r+1)
-        self.taylor_stack = self.taylor.reshape(-1, r + 1).T  # (r+1, J p)
-        self.tail = np.linalg.norm(powers[_TERMS] * scale[None, :], axis=1)
+        self.taylor = np.stack(powers[:_TERMS], axis=-3)   # (J, p, r+1)
+        self.taylor_stack = np.swapaxes(self.taylor.reshape(
+            batch + (-1, r + 1)), -1, -2)                 # (r+1, J p)
+        self.tail = np.linalg.norm(powers[_TERMS] * scale[..., None, :],
+                                   axis=-1)
         self.cache: dict = {}
+
+    def select(self, i: int) -> '_Model':
+        """Return model i of a stack."""
+        one = object.__new__(_Model)
+        for name in ('A', 'B', 'C', 'scale', 'taylor', 'taylor_stack',
+                     'tail'):
+            setattr(one, name, getattr(self, name)[i])
+        one.norm = float(self.norm[i])
+        one.cache = {}
+        return one
 
     def half_step(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         key = ('half', h)
@@ -219,22 +293,42 @@ class _Model:
 def _bounds(model: _Model, Xs: np.ndarray, Xe: np.ndarray, u: np.ndarray,
             h: np.ndarray, tol: np.ndarray, above, below,
             depth: int) -> OutputBounds:
+    out, above, below = _level(model, Xs, Xe, u, h, above, below)
+    return _refine(model, out, Xs, u, h, tol, above, below, depth)
+
+
+def _level(model: _Model, Xs: np.ndarray, Xe: np.ndarray, u: np.ndarray,
+           h: np.ndarray, above, below):
+    """
+    Bound every interval as it is; the levels to refine at.
+
+    ``Xs``, ``Xe`` of shape (K, r), or (b, K, r) for a stack of models.
+    """
     C, A, B = model.C, model.A, model.B
-    y0 = Xs @ C.T
-    y1 = Xe @ C.T
-    rate = C @ A                                      # rows c A
-    cb = C @ B
-    d0 = Xs @ rate.T + u[:, None] * cb
-    d1 = Xe @ rate.T + u[:, None] * cb
+    Ct = np.swapaxes(C, -1, -2)
+    y0 = Xs @ Ct
+    y1 = Xe @ Ct
+    rate = np.swapaxes(C @ A, -1, -2)                 # rows c A
+    drive = u[:, None] * (C @ B[..., None])[..., None, :, 0]
+    d0 = Xs @ rate + drive
+    d1 = Xe @ rate + drive
     hh = h[:, None]
     top, s_top, bot, s_bot = _cubic_extrema(y0, y1, d0 * hh, d1 * hh)
     err = _error_bound(model, Xs, u, h)
     if above is None:
         # values the output certainly takes: the interpolant less its error
-        above = (top - err).max(axis=0)
-        below = (bot + err).min(axis=0)
+        above = (top - err).max(axis=-2)
+        below = (bot + err).min(axis=-2)
     out = OutputBounds(upper=top + err, lower=bot - err, at_upper=s_top * hh,
                        at_lower=s_bot * hh, error=err)
+    return out, above, below
+
+
+def _refine(model: _Model, out: OutputBounds, Xs: np.ndarray, u: np.ndarray,
+            h: np.ndarray, tol: np.ndarray, above: np.ndarray,
+            below: np.ndarray, depth: int) -> OutputBounds:
+    """Split the intervals whose bounds are too loose where it matters."""
+    err = out.error
     loose = err > tol[None, :]
     need = ((out.upper > above[None, :]) & loose
             | (out.lower < below[None, :]) & loose).any(axis=1)
@@ -257,7 +351,7 @@ def _bounds(model: _Model, Xs: np.ndarray, Xe: np.ndarray, u: np.ndarray,
             return out
     child = _split(model, Xs[idx], u[idx], h[idx], parts, tol, above, below,
                    depth + 1)
-    for name in ('upper', 'lower', 'at_upper', 'at_lower', 'error'):
+    for name in _FIELDS:
         getattr(out, name)[idx] = getattr(child, name)
     return out
 
@@ -299,22 +393,27 @@ def _split(model: _Model, Xs: np.ndarray, u: np.ndarray, h: np.ndarray,
 def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
                  h: np.ndarray) -> np.ndarray:
     """``M4 h^4 / 384`` per interval and output (see the module text)."""
-    p = model.C.shape[0]
-    out = np.empty((u.size, p))
+    p = model.C.shape[-2]
+    out = np.empty(Xs.shape[:-1] + (p,))
     for hk in np.unique(h):
         sel = h == hk
         G, H = model.half_step(float(hk))
-        zm = np.concatenate([Xs[sel] @ G.T + u[sel, None] * H,
-                             u[sel, None]], axis=1)        # (k, r+1)
+        us = u[sel, None]
+        zm = np.concatenate([Xs[..., sel, :] @ np.swapaxes(G, -1, -2)
+                             + us * H[..., None, :],
+                             np.broadcast_to(us, Xs.shape[:-2] + us.shape)],
+                            axis=-1)                       # (k, r+1)
         half = 0.5 * float(hk)
         # every Taylor term in one product: (k, J p), weighted, summed
-        terms = np.abs(zm @ model.taylor_stack).reshape(-1, _TERMS, p)
+        terms = np.abs(zm @ model.taylor_stack).reshape(
+            zm.shape[:-1] + (_TERMS, p))
         m4 = (half ** np.arange(_TERMS) / _FACTORIALS) @ terms
-        znorm = np.linalg.norm(zm / model.scale[None, :], axis=1)
+        znorm = np.linalg.norm(zm / model.scale[..., None, :], axis=-1)
         tail = (half ** _TERMS / math.factorial(_TERMS)
-                * math.exp(min(model.norm * half, 700.0)))
-        m4 += znorm[:, None] * model.tail[None, :] * tail
-        out[sel] = m4 * float(hk) ** 4 / 384.0
+                * np.exp(np.minimum(model.norm * half, 700.0)))
+        m4 += znorm[..., None] * model.tail[..., None, :] * np.asarray(
+            tail)[..., None, None]
+        out[..., sel, :] = m4 * float(hk) ** 4 / 384.0
     return out
 
 
@@ -390,4 +489,5 @@ def trajectory_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
     return output_bounds(A, B, rows, X, u, sample_time, tolerance), X
 
 
-__all__ = ['OutputBounds', 'first_split', 'output_bounds', 'trajectory_bounds']
+__all__ = ['OutputBounds', 'first_split', 'output_bounds',
+           'output_bounds_batch', 'trajectory_bounds']

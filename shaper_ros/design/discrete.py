@@ -15,28 +15,29 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float
 
     Parameters
     ----------
-    A : ndarray, shape (r, r)
-        System matrix.
-    B : ndarray, shape (r,) or (r, m)
-        Input matrix.
+    A : ndarray, shape (..., r, r)
+        System matrix (a stack of them: one per leading index).
+    B : ndarray, shape (..., r) or (r, m)
+        Input matrix (one column per model when A is a stack).
     dt : float
         Hold interval (s).
 
     Returns
     -------
-    G : ndarray, shape (r, r)
+    G : ndarray, shape (..., r, r)
         ``expm(A dt)``.
     H : ndarray, same shape as B
         ``int_0^dt expm(A s) ds B``.
 
     """
-    B2 = B.reshape(B.shape[0], -1)
-    r, m = B2.shape
-    block = np.zeros((r + m, r + m))
-    block[:r, :r] = A
-    block[:r, r:] = B2
+    batch, r = A.shape[:-2], A.shape[-1]
+    B2 = B.reshape(batch + (r, -1))
+    m = B2.shape[-1]
+    block = np.zeros(batch + (r + m, r + m))
+    block[..., :r, :r] = A
+    block[..., :r, r:] = B2
     E = scipy.linalg.expm(block * dt)
-    return E[:r, :r], E[:r, r:].reshape(B.shape)
+    return E[..., :r, :r], E[..., :r, r:].reshape(B.shape)
 
 
 def zoh_fractions(A: np.ndarray, B: np.ndarray, dt: float, substeps: int
@@ -162,59 +163,69 @@ def simulate_samples(G: np.ndarray, H: np.ndarray, u: np.ndarray,
 
     Parameters
     ----------
-    G : ndarray, shape (r, r)
-        Discrete transition matrix.
-    H : ndarray, shape (r,)
+    G : ndarray, shape (..., r, r)
+        Discrete transition matrix (a stack of them: one per leading
+        index, all driven by the same input).
+    H : ndarray, shape (..., r)
         Discrete input vector.
     u : ndarray, shape (N,)
         Input held over each interval.
-    x0 : ndarray, shape (r,)
+    x0 : ndarray, shape (..., r)
         Initial state.
 
     Returns
     -------
-    ndarray, shape (N + 1, r)
+    ndarray, shape (..., N + 1, r)
         ``x_0 ... x_N``.
 
     """
     u = np.asarray(u, float)
     N = u.shape[0]
-    r = x0.shape[0]
-    X = np.empty((N + 1, r))
-    X[0] = x0
+    batch, r = G.shape[:-2], G.shape[-1]
+    X = np.empty(batch + (N + 1, r))
+    X[..., 0, :] = x0
     m = int(min(max(0.7 * N ** 0.5, _CHUNK), 4 * _CHUNK))
     if N <= 2 * m:
-        drive = np.outer(u, H)
+        drive = u[:, None] * H[..., None, :]
         for k in range(N):
-            X[k + 1] = G @ X[k] + drive[k]
+            X[..., k + 1, :] = _times(G, X[..., k, :]) + drive[..., k, :]
         return X
     # powers G^1 .. G^m and impulse responses G^j H, j = 0 .. m-1, by
     # doubling: G^(k+i+1) = G^(i+1) G^k
-    P = np.empty((m, r, r))
-    P[0] = G
-    imp = np.empty((m, r))
-    imp[0] = H
+    P = np.empty(batch + (m, r, r))
+    P[..., 0, :, :] = G
+    imp = np.empty(batch + (m, r))
+    imp[..., 0, :] = H
     k = 1
     while k < m:
         n = min(k, m - k)
-        P[k:k + n] = P[:n] @ P[k - 1]
-        imp[k:k + n] = P[:n] @ imp[k - 1]
+        P[..., k:k + n, :, :] = P[..., :n, :, :] @ P[..., k - 1:k, :, :]
+        imp[..., k:k + n, :] = _times(P[..., :n, :, :],
+                                      imp[..., k - 1:k, :])
         k += n
     chunks = N // m
     U = u[:chunks * m].reshape(chunks, m)
     # forced part inside each chunk: y[c, j] = sum_{i <= j} G^(j-i) H u_i
     lag = np.arange(m)[:, None] - np.arange(m)[None, :]
-    toe = imp[np.maximum(lag, 0)]                       # (j, i, r)
-    toe[lag < 0] = 0.0
-    forced = (U @ toe.transpose(1, 0, 2).reshape(m, m * r)).reshape(
-        chunks, m, r)
-    start = x0.copy()
+    toe = imp[..., np.maximum(lag, 0), :]               # (j, i, r)
+    toe[..., lag < 0, :] = 0.0
+    forced = (U @ np.swapaxes(toe, -3, -2).reshape(batch + (m, m * r))
+              ).reshape(batch + (chunks, m, r))
+    # every power's rows in one matrix: a chunk's free part in one product
+    stacked = P.reshape(batch + (m * r, r))
+    start = X[..., 0, :]
     for c in range(chunks):
-        X[c * m + 1:(c + 1) * m + 1] = P @ start + forced[c]
-        start = X[(c + 1) * m]
+        X[..., c * m + 1:(c + 1) * m + 1, :] = _times(stacked, start).reshape(
+            batch + (m, r)) + forced[..., c, :, :]
+        start = X[..., (c + 1) * m, :]
     for k in range(chunks * m, N):
-        X[k + 1] = G @ X[k] + H * u[k]
+        X[..., k + 1, :] = _times(G, X[..., k, :]) + H * u[k]
     return X
+
+
+def _times(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Stacked matrix-vector products ``M @ x`` over the leading axes."""
+    return (M @ x[..., None])[..., 0]
 
 
 _CHUNK = 16

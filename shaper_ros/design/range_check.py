@@ -238,12 +238,9 @@ def box_check(spec: DesignSpec, profile: Profile,
     lows = np.array([u.low for u in uncs])
     highs = np.array([u.high for u in uncs])
     span = highs - lows
-    points, peaks, energy = [], [], []
-    for p in itertools.product(*zip(lows, highs)):
-        f, e = model.found(p)
-        points.append(p)
-        peaks.append(f)
-        energy.append(e)
+    points = list(itertools.product(*zip(lows, highs)))
+    f, e = model.found(points)
+    peaks, energy = list(f), list(e)
     grid = [np.linspace(lo, hi, first + 1) for lo, hi in zip(lows, highs)]
     todo = [(np.array([g[i] for g, i in zip(grid, idx)]),
              np.array([g[i + 1] for g, i in zip(grid, idx)]))
@@ -251,12 +248,15 @@ def box_check(spec: DesignSpec, profile: Profile,
     done = []
     certified = False
     while todo:
-        for a, b in todo:
-            up, e_up, f, e = model.box(a, b, tolerance)
-            done.append((a, b, up, e_up))
+        # the boxes of a round at once
+        up, e_up, f, e = model.boxes(np.array([a for a, _ in todo]),
+                                     np.array([b for _, b in todo]),
+                                     tolerance)
+        for k, (a, b) in enumerate(todo):
+            done.append((a, b, up[k], e_up[k]))
             points.append(0.5 * (a + b))
-            peaks.append(f)
-            energy.append(e)
+            peaks.append(f[k])
+            energy.append(e[k])
         best = np.max(peaks, axis=0) if names else np.zeros(0)
         e_best = max(energy)
         tol = tolerance * np.maximum(best, floor)
