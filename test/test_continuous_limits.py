@@ -26,6 +26,8 @@ from shaper_ros.design import (design_profile, lazy, output_bounds,
                                parameter_samples, spec_from_dict)
 from shaper_ros.design import time_optimal
 from shaper_ros.design.checks import certify_limits
+from shaper_ros.design.continuous import output_bounds_batch
+from shaper_ros.design.cubic import cubic_extrema
 from shaper_ros.nodes.worker import run_design
 
 REL = 1e-6                 # the certificate's tolerance (of the limit)
@@ -113,6 +115,78 @@ def test_bounds_contain_and_meet_the_exact_extremes(seed, turn):
                                                      abs=1e-8 * scale[i])
         assert ob.lower[:, i].min() == pytest.approx(bottom.min(),
                                                      abs=1e-8 * scale[i])
+
+
+@pytest.mark.parametrize('seed', range(2))
+@pytest.mark.parametrize('turn', [0.3, 3.0])
+def test_stacked_bounds_contain_and_meet_each_models_extremes(seed, turn):
+    # three chains of one size driven by one force, bounded at once (turn
+    # 3.0: intervals split first)
+    rng = np.random.default_rng(10 + seed)
+    n, N = 3, 40
+    models = [second_order(*chain_matrices(rng.uniform(0.2, 3.0, n),
+                                           rng.uniform(0.5, 20.0, n - 1),
+                                           rng.uniform(0.0, 0.3, n - 1)),
+                           np.eye(n)[0]) for _ in range(3)]
+    dt = turn / max(np.abs(np.linalg.eigvals(A)).max() for A, _ in models)
+    u = random_profile(rng, N)
+    x0 = rng.standard_normal(2 * n) * 0.1
+    rows = rng.standard_normal((3, 2, 2 * n))
+    X = np.stack([sample_states(A, B, u, dt, x0) for A, B in models])
+    scale = np.abs(np.einsum('bkr,bpr->bkp', X, rows)).max(axis=1)
+    ob = output_bounds_batch(np.stack([A for A, _ in models]),
+                             np.stack([B for _, B in models]), rows, X, u,
+                             dt, 1e-9 * scale)
+    assert ob.upper.shape == (3, N, 2)
+    for b, (A, B) in enumerate(models):
+        for i, row in enumerate(rows[b]):
+            top, bottom = dense_extremes(A, B, row, u, dt, x0,
+                                         substeps=max(64, int(40 * turn)))
+            tol = scale[b, i]
+            assert np.all(ob.upper[b, :, i] >= top - 1e-12 * tol)
+            assert np.all(ob.lower[b, :, i] <= bottom + 1e-12 * tol)
+            assert ob.upper[b, :, i].max() == pytest.approx(top.max(),
+                                                            abs=1e-8 * tol)
+            assert ob.lower[b, :, i].min() == pytest.approx(
+                bottom.min(), abs=1e-8 * tol)
+
+
+@pytest.mark.parametrize('case', ['random', 'monotone', 'dip', 'flat'])
+def test_cubic_extremes_are_a_dense_grids(case):
+    # values y0, y1 and slopes g0, g1 at the ends of [0, 1]; 'dip': both
+    # slopes positive, the cubic turns twice inside
+    rng = np.random.default_rng(7)
+    y0, y1, g0, g1 = rng.standard_normal((4, 400))
+    if case == 'monotone':
+        g0, g1 = np.abs(g0), np.abs(g1)
+        y1 = y0 + 0.5 * (g0 + g1) + np.abs(y1)
+    elif case == 'dip':
+        g0, g1 = 1.0 + np.abs(g0), 1.0 + np.abs(g1)
+        y1 = y0 - np.abs(y1) * 0.2
+    elif case == 'flat':
+        y1, g0, g1 = y0.copy(), 0.0 * g0, 0.0 * g1
+    s = np.linspace(0.0, 1.0, 20001)[:, None]
+    p = (y0 * (1 - 3 * s ** 2 + 2 * s ** 3) + y1 * (3 * s ** 2 - 2 * s ** 3)
+         + g0 * (s - 2 * s ** 2 + s ** 3) + g1 * (s ** 3 - s ** 2))
+    top, s_top, bottom, s_bottom = cubic_extrema(y0, y1, g0, g1)
+    # at least every grid value, at most its error: |p''| <= 6 (|y0| +
+    # |y1|) + 4 (|g0| + |g1|) by 1/8 of the spacing squared
+    slack = (6 * (np.abs(y0) + np.abs(y1)) + 4 * (np.abs(g0) + np.abs(g1))
+             ) * (s[1, 0] ** 2) / 8 + 1e-12
+    assert np.all(top >= p.max(axis=0) - 1e-12)
+    assert np.all(top <= p.max(axis=0) + slack)
+    assert np.all(bottom <= p.min(axis=0) + 1e-12)
+    assert np.all(bottom >= p.min(axis=0) - slack)
+    # taken where reported
+    for v, at in ((top, s_top), (bottom, s_bottom)):
+        assert np.all((at >= 0) & (at <= 1))
+        value = (y0 * (1 - 3 * at ** 2 + 2 * at ** 3)
+                 + y1 * (3 * at ** 2 - 2 * at ** 3)
+                 + g0 * (at - 2 * at ** 2 + at ** 3) + g1 * (at ** 3 - at ** 2))
+        assert value == pytest.approx(v, abs=1e-12)
+    if case == 'dip':
+        # the interior turns are found (not only the ends)
+        assert np.all(top > np.maximum(y0, y1) + 1e-6)
 
 
 def test_bound_of_a_sinusoid_is_its_closed_form():

@@ -52,6 +52,7 @@ import math
 import numpy as np
 import scipy.linalg
 
+from .cubic import cubic_extrema
 from .discrete import simulate_samples, zoh, zoh_fractions
 
 # Taylor terms of y'''' about the midpoint before the norm bound of the
@@ -283,6 +284,36 @@ class _Model:
             self.cache[key] = zoh(self.A, self.B, 0.5 * h)
         return self.cache[key]
 
+    def error_map(self, h: float):
+        """
+        Return Mv, tail: the error bound of intervals of h from x and u.
+
+        ``[x, u] @ Mv`` holds the Taylor terms of :func:`_error_bound`
+        (weighted, times h^4/384) and then the scaled midpoint state
+        ``D^-1 z_m`` but its last entry (``u / scale[-1]``); ``tail`` is
+        the tail's factor of ``||D^-1 z_m||``.
+        """
+        key = ('error', h)
+        if key not in self.cache:
+            G, H = self.half_step(h)
+            half = 0.5 * h
+            r = G.shape[-1]
+            scale = (half ** np.arange(_TERMS) / _FACTORIALS).repeat(
+                self.C.shape[-2]) * (h ** 4 / 384.0)
+            Gt = np.swapaxes(G, -1, -2)
+            ts = self.taylor_stack
+            M = np.concatenate([Gt @ ts[..., :r, :] * scale,
+                                Gt / self.scale[..., None, :r]], axis=-1)
+            v = np.concatenate([((H[..., None, :] @ ts[..., :r, :])[..., 0, :]
+                                 + ts[..., r, :]) * scale,
+                                H / self.scale[..., :r]], axis=-1)
+            tail = (half ** _TERMS / math.factorial(_TERMS)
+                    * np.exp(np.minimum(self.norm * half, 700.0))
+                    * h ** 4 / 384.0)
+            self.cache[key] = (np.concatenate([M, v[..., None, :]], axis=-2),
+                               self.tail * np.asarray(tail)[..., None])
+        return self.cache[key]
+
     def fractions(self, h: float, parts: int):
         key = ('frac', h, parts)
         if key not in self.cache:
@@ -313,7 +344,7 @@ def _level(model: _Model, Xs: np.ndarray, Xe: np.ndarray, u: np.ndarray,
     d0 = Xs @ rate + drive
     d1 = Xe @ rate + drive
     hh = h[:, None]
-    top, s_top, bot, s_bot = _cubic_extrema(y0, y1, d0 * hh, d1 * hh)
+    top, s_top, bot, s_bot = cubic_extrema(y0, y1, d0 * hh, d1 * hh)
     err = _error_bound(model, Xs, u, h)
     if above is None:
         # values the output certainly takes: the interpolant less its error
@@ -397,63 +428,21 @@ def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
     out = np.empty(Xs.shape[:-1] + (p,))
     for hk in np.unique(h):
         sel = h == hk
-        G, H = model.half_step(float(hk))
-        us = u[sel, None]
-        zm = np.concatenate([Xs[..., sel, :] @ np.swapaxes(G, -1, -2)
-                             + us * H[..., None, :],
-                             np.broadcast_to(us, Xs.shape[:-2] + us.shape)],
-                            axis=-1)                       # (k, r+1)
-        half = 0.5 * float(hk)
-        # every Taylor term in one product: (k, J p), weighted, summed
-        terms = np.abs(zm @ model.taylor_stack).reshape(
-            zm.shape[:-1] + (_TERMS, p))
-        m4 = (half ** np.arange(_TERMS) / _FACTORIALS) @ terms
-        znorm = np.linalg.norm(zm / model.scale[..., None, :], axis=-1)
-        tail = (half ** _TERMS / math.factorial(_TERMS)
-                * np.exp(np.minimum(model.norm * half, 700.0)))
-        m4 += znorm[..., None] * model.tail[..., None, :] * np.asarray(
-            tail)[..., None, None]
-        out[..., sel, :] = m4 * float(hk) ** 4 / 384.0
+        sel = slice(None) if sel.all() else sel
+        Mv, tail = model.error_map(float(hk))
+        xu = np.empty(Xs.shape[:-2] + (u[sel].size, Xs.shape[-1] + 1))
+        xu[..., :-1] = Xs[..., sel, :]
+        xu[..., -1] = u[sel]
+        # weighted Taylor terms and the scaled midpoint state, one product
+        T = xu @ Mv
+        jp = _TERMS * p
+        m4 = np.abs(T[..., :jp], out=T[..., :jp]).reshape(
+            T.shape[:-1] + (_TERMS, p)).sum(axis=-2)
+        z2 = np.square(T[..., jp:], out=T[..., jp:]).sum(axis=-1)
+        z2 += np.square(xu[..., -1] / model.scale[..., -1:])
+        m4 += np.sqrt(z2, out=z2)[..., None] * tail[..., None, :]
+        out[..., sel, :] = m4
     return out
-
-
-def _cubic_extrema(y0, y1, g0, g1):
-    """
-    Return the extremes over s in [0, 1] of a cubic given at its ends.
-
-    Values y0, y1 and slopes g0, g1 (per unit s) at the ends; arrays of one
-    shape.
-
-    Returns
-    -------
-    top, s_top, bottom, s_bottom : ndarray
-        Largest and smallest value and where (s in [0, 1]).
-
-    """
-    a1 = g0
-    a2 = 3.0 * (y1 - y0) - 2.0 * g0 - g1
-    a3 = 2.0 * (y0 - y1) + g0 + g1
-    # p'(s) = a1 + 2 a2 s + 3 a3 s^2: roots by the stable formula
-    qa, qb, qc = 3.0 * a3, 2.0 * a2, a1
-    with np.errstate(divide='ignore', invalid='ignore'):
-        disc = qb * qb - 4.0 * qa * qc
-        root = np.sqrt(np.maximum(disc, 0.0))
-        q = -0.5 * (qb + np.where(qb >= 0, root, -root))
-        r1 = np.where(qa != 0, q / qa, np.where(qb != 0, -qc / qb, 0.0))
-        r2 = np.where(q != 0, qc / q, 0.0)
-    real = disc >= 0
-    # candidates: the ends and the real roots in [0, 1]; the first largest
-    # (smallest) wins, as argmax would pick it
-    top, s_top = y0.copy(), np.zeros_like(y0)
-    bot, s_bot = y0.copy(), np.zeros_like(y0)
-    for s, v in ((1.0, y0 + (a1 + (a2 + a3))), *[
-            (c, y0 + c * (a1 + c * (a2 + c * a3))) for c in (
-                np.where(real, np.clip(np.nan_to_num(r), 0.0, 1.0), 0.0)
-                for r in (r1, r2))]):
-        up, down = v > top, v < bot
-        top, s_top = np.where(up, v, top), np.where(up, s, s_top)
-        bot, s_bot = np.where(down, v, bot), np.where(down, s, s_bot)
-    return top, s_top, bot, s_bot
 
 
 def trajectory_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
