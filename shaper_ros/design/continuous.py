@@ -47,6 +47,7 @@ relative tolerance the designs certify to.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -194,7 +195,11 @@ def output_bounds_batch(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
         return OutputBounds(*(np.stack([getattr(ob, name) for ob in each])
                               for name in _FIELDS))
     out, above, below = _level(model, X[:, :-1], X[:, 1:], u, h, None, None)
-    for i in range(A.shape[0]):
+    # the models with an interval to refine (as _refine decides)
+    loose = out.error > tol[:, None, :]
+    need = ((out.upper > above[:, None, :]) & loose
+            | (out.lower < below[:, None, :]) & loose).any(axis=(1, 2))
+    for i in np.flatnonzero(need):
         # refines model i's arrays in place (views of the stacked ones)
         _refine(model.select(i), OutputBounds(
             *(getattr(out, name)[i] for name in _FIELDS)), X[i, :-1], u, h,
@@ -286,12 +291,12 @@ class _Model:
 
     def error_map(self, h: float):
         """
-        Return Mv, tail: the error bound of intervals of h from x and u.
+        Return Mt, Mz, tail: the error bound of intervals of h from x, u.
 
-        ``[x, u] @ Mv`` holds the Taylor terms of :func:`_error_bound`
-        (weighted, times h^4/384) and then the scaled midpoint state
-        ``D^-1 z_m`` but its last entry (``u / scale[-1]``); ``tail`` is
-        the tail's factor of ``||D^-1 z_m||``.
+        ``[x, u] @ Mt`` are the Taylor terms of :func:`_error_bound`
+        (weighted, times h^4/384), ``[x, u] @ Mz`` the scaled midpoint
+        state ``D^-1 z_m`` but its last entry (``u / scale[-1]``);
+        ``tail`` is the tail's factor of ``||D^-1 z_m||``.
         """
         key = ('error', h)
         if key not in self.cache:
@@ -310,7 +315,10 @@ class _Model:
             tail = (half ** _TERMS / math.factorial(_TERMS)
                     * np.exp(np.minimum(self.norm * half, 700.0))
                     * h ** 4 / 384.0)
-            self.cache[key] = (np.concatenate([M, v[..., None, :]], axis=-2),
+            Mv = np.concatenate([M, v[..., None, :]], axis=-2)
+            jp = _TERMS * self.C.shape[-2]
+            self.cache[key] = (np.ascontiguousarray(Mv[..., :jp]),
+                               np.ascontiguousarray(Mv[..., jp:]),
                                self.tail * np.asarray(tail)[..., None])
         return self.cache[key]
 
@@ -421,6 +429,12 @@ def _split(model: _Model, Xs: np.ndarray, u: np.ndarray, h: np.ndarray,
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _sums(p: int) -> np.ndarray:
+    """Return S (J p, p): ``T @ S`` sums the J Taylor terms per output."""
+    return np.tile(np.eye(p), (_TERMS, 1))
+
+
 def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
                  h: np.ndarray) -> np.ndarray:
     """``M4 h^4 / 384`` per interval and output (see the module text)."""
@@ -429,16 +443,15 @@ def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
     for hk in np.unique(h):
         sel = h == hk
         sel = slice(None) if sel.all() else sel
-        Mv, tail = model.error_map(float(hk))
+        Mt, Mz, tail = model.error_map(float(hk))
         xu = np.empty(Xs.shape[:-2] + (u[sel].size, Xs.shape[-1] + 1))
         xu[..., :-1] = Xs[..., sel, :]
         xu[..., -1] = u[sel]
-        # weighted Taylor terms and the scaled midpoint state, one product
-        T = xu @ Mv
-        jp = _TERMS * p
-        m4 = np.abs(T[..., :jp], out=T[..., :jp]).reshape(
-            T.shape[:-1] + (_TERMS, p)).sum(axis=-2)
-        z2 = np.square(T[..., jp:], out=T[..., jp:]).sum(axis=-1)
+        # the weighted Taylor terms, summed per output in a product
+        terms = xu @ Mt
+        m4 = np.abs(terms, out=terms) @ _sums(p)
+        z = xu @ Mz                     # D^-1 z_m but its last entry
+        z2 = np.einsum('...i,...i->...', z, z)
         z2 += np.square(xu[..., -1] / model.scale[..., -1:])
         m4 += np.sqrt(z2, out=z2)[..., None] * tail[..., None, :]
         out[..., sel, :] = m4
