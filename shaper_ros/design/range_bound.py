@@ -445,9 +445,10 @@ def _poly_max(coefs: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 
 # Values per array of one group of boxes (outputs times intervals: the
-# arrays stay in cache), entries of its chain matrices.
+# arrays stay in cache), entries of its chain matrices (the simulation
+# holds up to 64 powers of each: 128 MB at most).
 _GROUP_VALUES = 32_768
-_GROUP_MATRICES = 2_000_000
+_GROUP_MATRICES = 250_000
 
 
 __all__ = ['BoxModel', 'MAX_BOX_PARAMETERS', 'CORNERS', 'CORNERS_COARSE',
