@@ -21,7 +21,7 @@ import subprocess
 import sys
 import tracemalloc
 
-from builders import set_path
+from builders import sample_states, set_path, TARGET, two_mass
 import numpy as np
 import pytest
 
@@ -339,6 +339,28 @@ def test_move_beyond_floating_point_is_a_result():
     result = design_profile(dataclasses.replace(spec, input_limit=1e-300))
     assert result.status == 'numerical_error'
     assert result.message and '\n' not in result.message
+
+
+@pytest.mark.parametrize('method', ['robust', 'minimax'])
+def test_no_output_limits_with_continuous_limits_designs(method):
+    # an empty constraints list (valid: only the force is limited) with the
+    # default continuous-time convention: the lazy limit check has nothing
+    # to check and must say so, not index an empty table (IndexError once)
+    extra = {'final_time': 7.0, **paper.MINIMAX1} if method == 'minimax' \
+        else {}
+    data = paper.benchmark_data(method, 'free', intervals=100,
+                                limits='continuous', smoothing='tv', **extra)
+    data['constraints'] = []
+    result = design_profile(spec_from_dict(data))
+    assert result.status == 'optimal', result.message
+    assert result.extra['limits'] == 'continuous'
+    prof = result.profile
+    assert np.abs(prof.values).max() <= 1.0 + 1e-9        # u_max = 1 N
+    if method == 'robust':
+        # at rest on the target, by the test's own ZOH of the benchmark
+        A, B = two_mass()
+        X = sample_states(A, B, prof.values, prof.sample_time, np.zeros(4))
+        assert np.abs(X[-1] - TARGET).max() <= 1e-6
 
 
 # -- the command-line tools --------------------------------------------------

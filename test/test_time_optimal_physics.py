@@ -24,11 +24,13 @@ M2 = np.eye(2)                              # m1 = m2 = 1 (section 6)
 K2 = np.array([[1.0, -1.0], [-1.0, 1.0]])   # k = 1
 
 
-@pytest.fixture(scope='module')
-def unconstrained():
+@pytest.fixture(scope='module', params=['samples', 'continuous'])
+def unconstrained(request):
     """Design the benchmark move with no output limit at all, N = 500."""
+    # with no output limits the two conventions are the same LP (the
+    # continuous one once crashed on the empty set of limits)
     data = paper.benchmark_data('time_optimal', 'unconstrained',
-                                intervals=500)
+                                intervals=500, limits=request.param)
     data['constraints'] = []
     result = design_profile(spec_from_dict(data))
     assert result.status == 'optimal', result.message

@@ -181,6 +181,10 @@ def check(spec: DesignSpec, dlp: DesignLP, x: np.ndarray,
         Largest excess over a level, relative to the bound.
 
     """
+    if not dlp.limits:
+        # no output limits (only the force's): nothing to hold between
+        # the samples
+        return [], -np.inf
     u = dlp.profile_values(x)
     ts = dlp.sample_time
     K = dlp.grid.count
