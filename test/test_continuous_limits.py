@@ -420,3 +420,49 @@ def test_basis_with_rows_starts_the_larger_lp():
                     warm_basis=basis_with_rows(first.basis, 1, 1))
     assert warm.ok and warm.algorithm == 'warm', warm.message
     assert warm.objective == pytest.approx(-1.5, abs=1e-9)
+
+
+@pytest.mark.parametrize('kind', ['reach', 'minimax'])
+def test_lp_rebuilt_from_points_has_the_sessions_rows(kind):
+    # the next trial of a search rebuilds its LP from the points the lazy
+    # loop added and starts from the session's basis: that basis is only
+    # the same vertex if the rebuilt LP has the session's rows, row for
+    # row (the point rows come after the terminal rows there); at the
+    # same final time the session's optimal basis then needs no pivot
+    from shaper_ros.design.formulation import minimax_lp, reach_lp
+    from shaper_ros.design.lazy import MARGIN, PointSet, solve_lazy
+    from shaper_ros.design.minimax import STRIDE
+    from shaper_ros.design.session import LPSession
+    if kind == 'reach':
+        spec = paper.benchmark_spec(intervals=200, limits='continuous')
+        tf, values = 6.0, [{}]
+
+        def build(points):
+            return reach_lp(spec, tf, 200, points=points, margin=MARGIN)
+    else:
+        spec = paper.benchmark_spec('minimax', intervals=200,
+                                    limits='continuous', final_time=6.6,
+                                    **paper.MINIMAX1)
+        tf, values = 6.6, parameter_samples(spec)
+
+        def build(points):
+            return minimax_lp(spec, tf, 200, values, points=points,
+                              margin=MARGIN, stride=STRIDE)
+    dlp = build(())
+    options = spec.design.solver_options(crossover=True, prefer='simplex')
+    session = LPSession(dlp.lp, options)
+    points = PointSet()
+    models = [(*spec.plant.state_space(v), spec.move.state('start'))
+              for v in values]
+    out = solve_lazy(spec, dlp, session, points, models, session.solve())
+    assert out.solution.ok and out.added > 0 and out.converged
+    rebuilt = build(points.for_lp(tf)).lp
+    grown = session.lp
+    assert rebuilt.shape == grown.shape
+    assert abs(rebuilt.matrix - grown.matrix).max() <= 1e-12
+    np.testing.assert_array_equal(rebuilt.row_lower, grown.row_lower)
+    np.testing.assert_array_equal(rebuilt.row_upper, grown.row_upper)
+    warm = LPSession(rebuilt, options).solve(
+        warm_basis=out.solution.basis)
+    assert warm.ok and warm.algorithm == 'warm', warm.message
+    assert warm.iterations == 0

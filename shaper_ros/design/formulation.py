@@ -180,15 +180,13 @@ def _limit_rows(spec: DesignSpec, limit: OutputLimit, which: LimitRows,
 
 
 def _add_limits(b: LPBuilder, spec: DesignSpec, dlp_blocks, grid: Grid,
-                w: slice, which: Sequence[LimitRows],
-                points: Sequence[tuple[int, np.ndarray]],
-                margin: float, stride: int = 1) -> None:
+                w: slice, which: Sequence[LimitRows], margin: float,
+                stride: int = 1) -> None:
     """
     Add the rows of every limit.
 
     At the breakpoints (every ``stride``-th and the last), the oversample
-    points, the samples inside multi-sample intervals, then the listed
-    point groups ``(index into which, times)`` in order.
+    points and the samples inside multi-sample intervals.
     """
     extra = _fixed_points(spec, grid)
     for n, lim in enumerate(which):
@@ -204,6 +202,19 @@ def _add_limits(b: LPBuilder, spec: DesignSpec, dlp_blocks, grid: Grid,
             count, i, j, v = point_terms(block, c, grid, extra, w)
             b.add_rows(name + ':sub]', *_limit_rows(spec, limit, lim, count,
                                                     i, j, v, margin))
+
+
+def _add_points(b: LPBuilder, spec: DesignSpec, dlp_blocks, grid: Grid,
+                w: slice, which: Sequence[LimitRows],
+                points: Sequence[tuple[int, np.ndarray]],
+                margin: float) -> None:
+    """
+    Add the point groups ``(index into which, times)``, in order.
+
+    They are the LP's last rows, as in a session that added them (an LP
+    rebuilt from its points has its rows in the order of the session's,
+    so the session's basis carries over).
+    """
     for g, (n, times) in enumerate(points):
         lim = which[n]
         block = dlp_blocks[lim.block]
@@ -303,12 +314,13 @@ def reach_lp(spec: DesignSpec, final_time: float, intervals: int,
     _add_rate_rows(b, spec, grid, w, scale)
     block = add_block(b, 'nominal', model, grid, w)
     which = tuple(LimitRows(0, i) for i in range(len(spec.constraints)))
-    _add_limits(b, spec, (block,), grid, w, which, points, margin)
+    _add_limits(b, spec, (block,), grid, w, which, margin)
     r = model.r
     end = int(block.node_column(block.nodes.size - 1))
     b.add_rows('terminal', r, np.r_[np.arange(r), np.arange(r)],
                np.r_[end + np.arange(r), np.full(r, gamma)],
                np.r_[np.ones(r), -model.target], 0.0, 0.0)
+    _add_points(b, spec, (block,), grid, w, which, points, margin)
     return DesignLP(lp=b.build(), blocks=(block,), inputs=w, scalar=gamma,
                     grid=grid, kind='reach', limits=which, margin=margin,
                     input_scale=scale)
@@ -398,13 +410,14 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         for i, c in enumerate(spec.constraints):
             which.append(LimitRows(s, i, F, True) if c.objective
                          else LimitRows(s, i, slack))
-    _add_limits(b, spec, blocks, grid, w, which, points, margin, stride)
+    _add_limits(b, spec, blocks, grid, w, which, margin, stride)
     at_rest = spec.design.rigid_body == 'at_rest'
     for s, block in enumerate(blocks):
         add_energy_polygon(b, spec, block, f'sample{s}', radius,
                            relative=minimize == 'output')
         if at_rest and (s == 0 or not same_rigid(blocks[0], block)):
             add_rest_rows(b, block, f'sample{s}')
+    _add_points(b, spec, blocks, grid, w, which, points, margin)
     scalar = {'energy': E, 'output': slack}.get(minimize, F)
     return DesignLP(lp=b.build(), blocks=tuple(blocks), inputs=w,
                     scalar=F if scalar is None else scalar, grid=grid,

@@ -226,8 +226,9 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         dlp_s, sol_s = hi.payload
         count = seed_points(spec, dlp_s, sol_s.x, reach.models, points)
         rows, cols = basis[1]
-        basis = (basis_with_rows(basis[0], dlp_s.lp.rows['terminal'].start,
-                                 count), (rows + count, cols))
+        # the seeded points' rows come last (formulation._add_points)
+        basis = (basis_with_rows(basis[0], rows, count),
+                 (rows + count, cols))
     creach = _Reach(spec, sens, log, points, basis=basis)
     creach.seeded = points.count
     tol = opts.time_tolerance
