@@ -23,7 +23,8 @@ import pytest
 import scipy.optimize
 
 from shaper_ros import paper
-from shaper_ros.design import design_profile, minimax_lp, parameter_samples
+from shaper_ros.design import (design_profile, minimax_lp, parameter_samples,
+                               spec_from_dict)
 
 SAMPLES = np.linspace(K_LOW, K_HIGH, K_SAMPLES)   # section 6: five samples
 M2 = np.eye(2)
@@ -231,3 +232,25 @@ def test_infeasible_eps_reports_a_feasible_one():
                                                 **base))
     assert above.status == 'optimal', above.message
     assert below.status == 'infeasible', below.message
+
+
+def test_minimax_with_only_hard_limits_reports_no_worst_case():
+    # every limit hard (objective: false): F is in no row, so there is no
+    # worst case to report; the deflection limit holds on every sampled
+    # plant at every time, simulated here on 16 points per sample
+    # (builders.fine_states)
+    data = paper.benchmark_data('minimax', 'hard_only', intervals=200,
+                                final_time=7.0, limits='continuous',
+                                **paper.MINIMAX1)
+    for c in data['constraints']:
+        c['objective'] = False
+    result = design_profile(spec_from_dict(data))
+    assert result.status == 'optimal', result.message
+    assert 'no objective output' in result.message
+    assert 'F = ' not in result.message
+    prof = result.profile
+    for k in SAMPLES:
+        A, B = two_mass(k=k)
+        _, X, _ = fine_states(A, B, prof.values, prof.sample_time,
+                              np.zeros(4), 16)
+        assert np.abs(X @ DEFLECTION).max() <= DELTA * (1 + 1e-6)

@@ -140,9 +140,16 @@ def minimax_design(spec: DesignSpec, say: Progress,
                          evals[i_worst].peaks[c.name]) for c in objective),
                        default=(0.0, float('nan')))[1]
     status = 'numerical_error' if error else 'optimal'
-    message = (f'minimax F = {F:.6g} of the limit at tf = {tf:.6g} s, worst '
-               f'at {worst_values}{note}' if not error else
-               'the LP answer failed verification: ' + error)
+    if error:
+        message = 'the LP answer failed verification: ' + error
+    elif objective:
+        message = (f'minimax F = {F:.6g} of the limit at tf = {tf:.6g} s, '
+                   f'worst at {worst_values}{note}')
+    else:
+        # F is in no row: there is no worst case to report
+        message = (f'minimax: no objective output (every limit hard); the '
+                   f'limits held and the residual energy within eps on all '
+                   f'{len(samples)} sampled plants at tf = {tf:.6g} s{note}')
     say('post-processing and evaluation')
     x0 = spec.move.state('start')
     models = [(*spec.plant.state_space(v), x0) for v in samples]
