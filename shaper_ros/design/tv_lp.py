@@ -280,14 +280,18 @@ def warm_options(dlp: DesignLP) -> tuple:
     (devex pricing, no scaling: the LP is scaled already, modal
     coordinates).
     """
+    # the dual clean-up after the primal phase (a few pivots, where the
+    # cost perturbation is removed) with devex weights: its steepest-edge
+    # weights cost a solve per row to start
+    dual = ('simplex_dual_edge_weight_strategy', 1)
     if dlp.kind == 'minimax':
         return (('simplex_strategy', 4),
                 ('primal_simplex_bound_perturbation_multiplier', 0.0),
-                ('simplex_primal_edge_weight_strategy', 0))
+                ('simplex_primal_edge_weight_strategy', 0), dual)
     return (('simplex_strategy', 4),
             ('primal_simplex_bound_perturbation_multiplier', 0.0),
             ('simplex_primal_edge_weight_strategy', 1),
-            ('simplex_scale_strategy', 0))
+            ('simplex_scale_strategy', 0), dual)
 
 
 __all__ = ['KEEP_TOL', 'Start', 'held_rows', 'points_in', 'smoothing_start',
