@@ -19,6 +19,14 @@ import scipy.sparse as sp
 
 from .lp import LinearProgram, LPSolution, run_highs, solve_lp, SolverOptions
 
+# Above this many rows a warm re-solve prices with devex weights: the
+# steepest-edge weights cost a solve per row to start (after an interior
+# point solve there are none), 0.11 s of the paper's minimax design at N =
+# 6000 (6822 rows); its design 0.66 -> 0.52 s, at N = 20 000 (15 000 rows)
+# 1.03 -> 0.93 s; at N = 500 and 2000 (2000 and 4600 rows) steepest edge
+# is as fast or faster (shaper-bench's minimax, smoothed).
+DEVEX_ROWS = 5000
+
 
 class LPSession:
     """
@@ -119,6 +127,8 @@ class LPSession:
         self._h.setOptionValue('solver', 'simplex')
         # rows cut the last vertex off: the dual simplex (HiGHS default)
         self._h.setOptionValue('simplex_strategy', 1)
+        if self._rows > DEVEX_ROWS:
+            self._h.setOptionValue('simplex_dual_edge_weight_strategy', 1)
         verdict, detail, its = run_highs(self._h, self)
         if verdict == 'optimal':
             return LPSolution(status='optimal', message='warm: optimal',
