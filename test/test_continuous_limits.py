@@ -466,3 +466,37 @@ def test_lp_rebuilt_from_points_has_the_sessions_rows(kind):
         warm_basis=out.solution.basis)
     assert warm.ok and warm.algorithm == 'warm', warm.message
     assert warm.iterations == 0
+
+
+def test_check_on_groups_finds_the_dense_worst_excess():
+    # above N = 1000 the force is held over groups of samples and the lazy
+    # check bounds the LP's intervals (a group each): its worst excess over
+    # the limit must be the one of the exact trajectory on a dense grid
+    # (16 points per sample, builders.fine_states), and its points must be
+    # where the dense trajectory exceeds the limit
+    from shaper_ros.design.formulation import reach_lp
+    from shaper_ros.design.grid import final_steps, Grid
+    from shaper_ros.design.lazy import check
+    from shaper_ros.design.lp import solve_lp
+    spec = paper.benchmark_spec(intervals=2000, limits='continuous')
+    N, tf = 2000, 5.9406
+    grid = Grid(tf / N, final_steps(N, True))
+    assert grid.count < N
+    dlp = reach_lp(spec, tf, N, grid=grid)
+    sol = solve_lp(dlp.lp, spec.design.solver_options(prefer='simplex'))
+    assert sol.ok, sol.message
+    A, B = spec.plant.state_space()
+    x0 = spec.move.state('start')
+    new, excess = check(spec, dlp, sol.x, [(A, B, x0)])
+    u = dlp.profile_values(sol.x)
+    t, X, _ = fine_states(A, B, u, tf / N, x0, 16)
+    y = X @ DEFLECTION
+    dense = (np.abs(y).max() - 0.15) / 0.15
+    assert dense > 1e-5          # the breakpoints hold it, not the arcs
+    assert dense - 1e-8 <= excess <= dense + 1e-5
+    times = np.concatenate([ts for _, ts in new])
+    worst = t[np.argmax(np.abs(y))]
+    assert np.min(np.abs(times - worst)) <= tf / N
+    # every point added is where the exact deflection exceeds the limit
+    yt = np.interp(times, t, np.abs(y))
+    assert (yt > 0.15).all()

@@ -199,13 +199,17 @@ def check(spec: DesignSpec, dlp: DesignLP, x: np.ndarray,
     bounds = np.array([c.bound for c in limits])
     levels = np.array([level_of(spec, dlp, x, w) for w in dlp.limits])
     if continuous:
-        # bounds on the safe side of a level need no refining
-        ob = output_bounds(A, B, rows, X, u, ts, BOUND_TOL * bounds,
+        # the force is held on the LP's intervals: bound those (a group of
+        # samples each above EXACT_LEVEL), the same signal with fewer
+        # intervals; bounds on the safe side of a level need no refining
+        edges = np.r_[0, np.cumsum(dlp.grid.steps)]
+        ob = output_bounds(A, B, rows, X[edges], u[edges[:-1]],
+                           dlp.grid.steps * ts, BOUND_TOL * bounds,
                            above=levels[:, 1] + ADD_TOL * bounds,
                            below=levels[:, 0] - ADD_TOL * bounds)
         upper, lower = ob.upper, ob.lower
-        at_up = np.arange(u.size) * ts + ob.at_upper.T
-        at_lo = np.arange(u.size) * ts + ob.at_lower.T
+        at_up = edges[:-1] * ts + ob.at_upper.T
+        at_lo = edges[:-1] * ts + ob.at_lower.T
         tol = ADD_TOL
     else:
         # the breakpoints without a row (uniform grid: the samples)
