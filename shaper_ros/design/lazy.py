@@ -4,11 +4,13 @@ Continuous-time limits imposed lazily on a design LP.
 The LP constrains each output at the samples (and at the points added so
 far).  After a solve, the LP's own profile is simulated exactly on every
 model the LP holds (the nominal plant; every sampled plant for minimax)
-and bounded on every interval by :func:`~shaper_ros.design.continuous.\
-output_bounds`; wherever an output exceeds its level between the points
-the LP sees, a point is added where the excess peaks, and the LP is solved
-again warm (:class:`~shaper_ros.design.session.LPSession`, dual simplex
-from the last basis).  The loop ends when no output exceeds its level by
+and bounded on every interval of the LP (a group of samples above N =
+1000, where the force is held over groups) by
+:func:`~shaper_ros.design.continuous.output_bounds`; wherever an output
+exceeds its level between the points the LP sees, a point is added where
+the excess peaks in that interval, and the LP is solved again warm
+(:class:`~shaper_ros.design.session.LPSession`, dual simplex from the last
+basis).  The loop ends when no output exceeds its level by
 more than ``ADD_TOL`` of the limit's bound anywhere in [0, tf].
 
 In the continuous convention the LP's limit rows sit ``MARGIN`` of the

@@ -27,9 +27,8 @@ The LP (:mod:`~shaper_ros.design.tv_lp`) is solved by the primal simplex
 from the design's final vertex, without the bound perturbation, and for
 the reach LPs without the limit rows whose slacks are basic there (the
 lazy loop adds back those the smoothed profile needs): on the paper's
-designs at N = 500 to 20 000 the stage adds 17 to 41 % to a design's time
-(minimax at N = 20 000 34 to 64 %, the machine shared) where it added
-28 to 186 % (shaper-bench, ``+smooth``).
+designs at N = 500 to 20 000 the stage adds 26 to 52 % to a design's time
+where it added 28 to 186 % (shaper-bench, ``+smooth``, idle).
 
 The smoothed profile is verified and certified like the LP's
 (:func:`~shaper_ros.design.checks.verify_reach`,
