@@ -122,7 +122,7 @@ def minimax_design(spec: DesignSpec, say: Progress,
     if not error and smoothing_mode(spec) == 'tv':
         say('least total variation at F')
         smoothed = smooth_minimax(spec, dlp, points, samples, F, raw,
-                                  (sol.basis, sol.x))
+                                  (sol.basis, sol.x, session.added))
     # the figures of the profile delivered
     delivered = smoothed.profile if smoothed is not None and \
         smoothed.profile is not None else raw

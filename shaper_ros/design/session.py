@@ -82,6 +82,11 @@ class LPSession:
                                                   self._rows)})
         return self._lp
 
+    @property
+    def added(self) -> list:
+        """Return the rows added, per :meth:`add_rows` (csr, lower, upper)."""
+        return list(self._added)
+
     def violation(self, z: np.ndarray) -> float:
         """Largest relative bound violation of ``z`` (base and added rows)."""
         worst = self._base.violation(z)

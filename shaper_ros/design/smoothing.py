@@ -184,8 +184,9 @@ def smooth_reach(spec: DesignSpec, sens: Sequence[str], dlp: DesignLP,
         samples convention).
     raw : Profile
         The LP's profile at that final time.
-    design : (basis, x), optional
-        The last basis and solution of that LP: the smoothing starts there.
+    design : (basis, x) or (basis, x, rows), optional
+        The last basis and solution of that LP (and the rows its session
+        added): the smoothing starts there.
 
     Returns
     -------
@@ -252,8 +253,9 @@ def smooth_minimax(spec: DesignSpec, dlp: DesignLP, points: PointSet,
         limit).
     raw : Profile
         The LP's profile.
-    design : (basis, x), optional
-        The design's last basis and solution: the smoothing starts there.
+    design : (basis, x) or (basis, x, rows), optional
+        The design's last basis and solution (and the rows its session
+        added): the smoothing starts there.
 
     Returns
     -------

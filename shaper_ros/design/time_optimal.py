@@ -113,7 +113,8 @@ class _Reach:
                                      time.perf_counter() - t0,
                                      sol.algorithm + note),
                          _Totals(sol, seconds, iterations)))
-        return gamma, sol.ok, (dlp, sol) if sol.ok else sol
+        # the rows the lazy loop added (the smoothing LP takes them over)
+        return gamma, sol.ok, (dlp, sol, session.added) if sol.ok else sol
 
 
 class _Totals:
@@ -223,7 +224,7 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
     if uniform and basis is not None:
         # the sample-only answer at the bracket's feasible end (nearly the
         # same final time) shows where the first continuous LP needs points
-        dlp_s, sol_s = hi.payload
+        dlp_s, sol_s, _ = hi.payload
         count = seed_points(spec, dlp_s, sol_s.x, reach.models, points)
         rows, cols = basis[1]
         # the seeded points' rows come last (formulation._add_points)
@@ -316,7 +317,7 @@ def _finish(spec: DesignSpec, sens, found: dict, log: SolveLog,
     opts = spec.design
     lo, hi = found['lo'], found['hi']
     gamma = hi.gamma
-    dlp, sol = hi.payload
+    dlp, sol, added = hi.payload
     tf = dlp.final_time
     raw = Profile(dlp.sample_time, dlp.profile_values(sol.x, 1.0 / gamma))
     final_bracket = (math.exp(lo.s), tf)
@@ -342,7 +343,7 @@ def _finish(spec: DesignSpec, sens, found: dict, log: SolveLog,
     if status == 'optimal' and smoothing_mode(spec) == 'tv':
         say(f'final time {tf:.6g} s; least total variation')
         smoothed = smooth_reach(spec, sens, dlp, found['points'], raw,
-                                (sol.basis, sol.x))
+                                (sol.basis, sol.x, added))
     say(f'final time {tf:.6g} s; post-processing and evaluation')
     A, B = spec.plant.state_space()
     A, B = sensitivity_system(A, B, [spec.plant.state_space_derivative(p)

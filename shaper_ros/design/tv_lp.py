@@ -147,31 +147,35 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
     phase : str or None
         How the limits are imposed lazily: ``continuous``, ``samples`` or
         None (not at all).
-    design : (basis, x) or None
-        The design's final basis and solution.
+    design : (basis, x) or (basis, x, rows) or None
+        The design's final basis and solution, and the rows its session
+        added (:attr:`~shaper_ros.design.session.LPSession.added`).
 
     Returns
     -------
     Start
 
     """
-    tf = tv.final_time
     groups = points.groups
     nr_tv, nv_tv = tv.lp.shape
     m = tv.grid.count - 1
     nr, nv = nr_tv - m, nv_tv - 2 * m
-    ok = design is not None and design[0] is not None and \
-        len(design[0].col_status) == nv and \
-        len(design[0].row_status) >= nr
+    # the statuses as lists once (each read of a HighsBasis field converts
+    # the whole vector)
+    statuses = None if design is None or design[0] is None else \
+        (list(design[0].col_status), list(design[0].row_status))
+    ok = statuses is not None and len(statuses[0]) == nv and \
+        len(statuses[1]) >= nr
+    later = _later_rows(spec, tv, groups[built:], design)
     if not ok or phase != 'continuous' or tv.kind != 'reach':
-        rows = [tv.point_rows(spec, tv.limits[n], f * tf)
-                for n, f in groups[built:]]
+        rows = later
         return Start(tv, rows, PointSet(list(groups)), _warm_basis(
-            design, tv, np.ones(nr, bool), sum(r[0] for r in rows)))
+            design, tv, np.ones(nr, bool), sum(r[0] for r in rows),
+            statuses))
     z = np.r_[design[1], np.zeros(2 * m)]
     lp = tv.lp
     act = lp.matrix @ z
-    status = list(design[0].row_status)
+    status = statuses[1]
     keep = np.ones(nr, bool)
     kept = []
     for name, sl in lp.rows.items():
@@ -187,8 +191,7 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
         keep[sl] = held
     rows, added = [], []
     offset = nr
-    for n, f in groups[built:]:
-        count, i, j, v, lo, up = tv.point_rows(spec, tv.limits[n], f * tf)
+    for (n, f), (count, i, j, v, lo, up) in zip(groups[built:], later):
         mine = status[offset:offset + count]
         mine += [None] * (count - len(mine))
         offset += count
@@ -211,10 +214,33 @@ def smoothing_start(spec: DesignSpec, tv: DesignLP, points: PointSet,
             columns=lp.columns,
             rows={'design': slice(0, nk), 'tv': slice(nk, nk + m)}))
     return Start(tv, rows, PointSet([g for g in kept if g[1].size]),
-                 _warm_basis(design, tv, keep, added))
+                 _warm_basis(design, tv, keep, added, statuses))
 
 
-def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added):
+def _later_rows(spec: DesignSpec, tv: DesignLP, groups, design) -> list:
+    """
+    Rows ``(count, i, j, v, lower, upper)`` of the point groups ``groups``.
+
+    The design's session added the first of them (``design[2]``, one
+    ``(csr, lower, upper)`` per group, in order): those are taken over,
+    the others built.
+    """
+    known = design[2] if design is not None and len(design) > 2 else ()
+    tf = tv.final_time
+    rows = []
+    for k, (n, f) in enumerate(groups):
+        per = 1 if tv.limits[n].column is None else 2
+        if k < len(known) and known[k][0].shape[0] == per * f.size:
+            m, lo, up = known[k]
+            c = m.tocoo()
+            rows.append((m.shape[0], c.row, c.col, c.data, lo, up))
+        else:
+            rows.append(tv.point_rows(spec, tv.limits[n], f * tf))
+    return rows
+
+
+def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added,
+                statuses=None):
     """
     Extend the design's final basis to the smoothing LP, or None.
 
@@ -227,7 +253,7 @@ def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added):
 
     Parameters
     ----------
-    design : (basis, x) or None
+    design : (basis, x[, rows]) or None
         The design's last basis and solution.
     dlp : DesignLP
         The smoothing LP (before the point rows).
@@ -236,17 +262,20 @@ def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added):
     added : int or list
         The point rows appended after it: their count (all basic), or the
         design's status of each (None: basic).
+    statuses : (list, list), optional
+        The design basis's column and row statuses, read already.
 
     """
     if design is None or design[0] is None:
         return None
     import highspy
-    basis, x = design
+    basis, x = design[:2]
     S = highspy.HighsBasisStatus
     nr_tv, nv_tv = dlp.lp.shape
     m = dlp.grid.count - 1
     nr, nv = keep.size, nv_tv - 2 * m
-    cols, rows = list(basis.col_status), list(basis.row_status)
+    cols, rows = statuses or (list(basis.col_status),
+                              list(basis.row_status))
     if isinstance(added, int):
         if len(rows) > nr + added:
             return None
