@@ -9,6 +9,7 @@ calling thread while the node's executor spins in another one (see
 from __future__ import annotations
 
 from contextlib import contextmanager
+import re
 import threading
 import time
 from typing import Any, Callable, Iterator, Mapping
@@ -161,3 +162,40 @@ def set_parameters(node: Node, target: str, values: Mapping[str, Any],
                                     for k, v in values.items()])
     wait_for(future.done, timeout, what=f'set_parameters of {target}')
     return future.result().results
+
+
+def wait_for_force_link(node: Node, reset: str = '/plant_simulator/reset',
+                        timeout: float = 60.0) -> int:
+    """
+    Wait until the simulator integrates the forces the shaper streams.
+
+    The shaper sends its force at every tick, zero when idle.  A simulator
+    whose subscription has not matched the shaper's publisher yet (the
+    discovery of two processes just started takes seconds on a busy
+    machine) misses every force sent meanwhile, and a maneuver flown then
+    is simulated without its first forces.  The simulator's reset service
+    (``reset``) reports how many forces it integrated since the last reset:
+    this resets the simulator until that count is positive.
+
+    Returns
+    -------
+    int
+        The forces counted over the last wait (positive).
+
+    Raises
+    ------
+    TimeoutError
+        If no force arrives within ``timeout`` seconds.
+
+    """
+    call(node, reset)
+    seen = []
+
+    def integrated() -> bool:
+        message = call(node, reset).message
+        found = re.search(r'since the last reset (\d+) force', message)
+        seen.append(int(found.group(1)) if found else 0)
+        return seen[-1] > 0
+    wait_for(integrated, timeout, period=0.2,
+             what=f'the simulator ({reset}) to integrate forces')
+    return seen[-1]

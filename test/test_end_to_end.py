@@ -31,7 +31,7 @@ import pytest
 from ros_helpers import in_flight_bounds, Probe, wait_for
 from sensor_msgs.msg import JointState
 from shaper_ros import paper
-from shaper_ros.client import spinning
+from shaper_ros.client import spinning, wait_for_force_link
 from shaper_ros.interface import (decode_json, decode_profile, LATCHED,
                                   parse_started)
 from shaper_ros.processes import start_node, stop_process
@@ -122,6 +122,9 @@ def system(ros, tmp_path_factory):
     try:
         with spinning(probe):
             wait_for(lambda: profiles, 90, what='the shaper profile')
+            # the simulator integrates the shaper's stream before the first
+            # maneuver (discovery takes seconds on a busy machine)
+            assert wait_for_force_link(probe) > 0
             yield probe, profiles, logs
     finally:
         codes = [stop_process(p) for p in (shp, sim)]

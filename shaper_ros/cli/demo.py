@@ -21,10 +21,11 @@ from typing import Sequence
 from .output import (dump_json, fail, guarded, number_in, output_directory,
                      Progress, table)
 from .. import interface, paper
-from ..client import call, set_parameters, spinning, wait_for
+from ..client import (call, set_parameters, spinning, wait_for,
+                      wait_for_force_link)
 from ..interface import (absolute, decode_json, decode_report, DESIGN_REPORT,
-                         EVENTS_TOPIC, parse_started, PLANT_SIMULATOR,
-                         REDESIGN, RESET, SHAPER, START)
+                         EVENTS_TOPIC, FORCE, JOINT_STATES, parse_started,
+                         PLANT_SIMULATOR, REDESIGN, RESET, SHAPER, START)
 from ..processes import private_domain, start_node, stop_process
 
 DESIGNS = (
@@ -135,6 +136,19 @@ def _fly(node, watch: _Watch, settle: float, say) -> None:
             time.sleep(settle)
 
 
+def _recording(bag: Path, since_ns: int) -> bool:
+    """Tell whether the bag being written holds forces and states since."""
+    from ..recording import BagReadError, read_bag, ReadReport
+    topics = {absolute(FORCE), absolute(JOINT_STATES)}
+    try:
+        # quietly: the file has no footer yet
+        seen = {m.topic for m in read_bag(bag, topics, report=ReadReport())
+                if m.log_time_ns > since_ns}
+    except (OSError, BagReadError):     # not started, or a chunk half out
+        return False
+    return seen == topics
+
+
 def run_pipeline(out: Path, rate: float, settle: float, say,
                  shaper_args: Sequence[str] = ()) -> Path:
     """
@@ -169,7 +183,13 @@ def run_pipeline(out: Path, rate: float, settle: float, say,
         with spinning(node):
             wait_for(watch.last_report, 120.0,
                      what='the start-up design')
-            time.sleep(1.0)                     # the recorder subscribed
+            # the simulator takes the shaper's stream (else the first
+            # maneuver flies without its first forces), and the recorder
+            # writes it and the states
+            wait_for_force_link(node, absolute(RESET, PLANT_SIMULATOR))
+            linked = time.time_ns()
+            wait_for(lambda: _recording(bag, linked), 60.0, period=0.5,
+                     what='the recorder to write force and joint_states')
             _fly(node, watch, settle, say)
         say('stopping the recorder (bag finalized on SIGINT)')
         stop_process(procs.pop('recorder'))
