@@ -300,6 +300,12 @@ def _highs_for(lp: LinearProgram, attempt: str, options: SolverOptions):
                          'on' if options.crossover else 'off')
     else:
         h.setOptionValue('solver', 'simplex')
+        # devex dual pricing: on the reach LPs of the paper's time-optimal
+        # and robust designs, cold, warm from a basis and in the lazy
+        # re-solves, 3-13 % less design time than steepest edge (robust N
+        # = 500 / 6000 / 20 000: 107 / 253 / 281 -> 104 / 234 / 244 ms), the
+        # minimax (interior point first) unchanged
+        h.setOptionValue('simplex_dual_edge_weight_strategy', 1)
     if attempt == 'simplex-nopresolve':
         h.setOptionValue('presolve', 'off')
     nr, nv = lp.shape
