@@ -304,7 +304,9 @@ def _highs_for(lp: LinearProgram, attempt: str, options: SolverOptions):
         # and robust designs, cold, warm from a basis and in the lazy
         # re-solves, 3-13 % less design time than steepest edge (robust N
         # = 500 / 6000 / 20 000: 107 / 253 / 281 -> 104 / 234 / 244 ms), the
-        # minimax (interior point first) unchanged
+        # minimax (interior point first) unchanged; and the smoothing LP's
+        # one-pivot dual clean-up does not start steepest-edge weights with
+        # a solve per row (24 of its 71 ms at nonrobust N = 2000)
         h.setOptionValue('simplex_dual_edge_weight_strategy', 1)
     if attempt == 'simplex-nopresolve':
         h.setOptionValue('presolve', 'off')

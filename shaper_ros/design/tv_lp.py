@@ -307,20 +307,17 @@ def warm_options(dlp: DesignLP) -> tuple:
     0.056 s instead of 0.033 / 0.51 / 0.48 s (Dantzig pricing, HiGHS's
     scaling), the reach LPs in 0.013 to 0.076 s instead of 0.019 to 0.10 s
     (devex pricing, no scaling: the LP is scaled already, modal
-    coordinates).
+    coordinates).  The dual clean-up after the primal phase prices with
+    devex like every simplex of a new HiGHS instance (:mod:`.lp`).
     """
-    # the dual clean-up after the primal phase (a few pivots, where the
-    # cost perturbation is removed) with devex weights: its steepest-edge
-    # weights cost a solve per row to start
-    dual = ('simplex_dual_edge_weight_strategy', 1)
     if dlp.kind == 'minimax':
         return (('simplex_strategy', 4),
                 ('primal_simplex_bound_perturbation_multiplier', 0.0),
-                ('simplex_primal_edge_weight_strategy', 0), dual)
+                ('simplex_primal_edge_weight_strategy', 0))
     return (('simplex_strategy', 4),
             ('primal_simplex_bound_perturbation_multiplier', 0.0),
             ('simplex_primal_edge_weight_strategy', 1),
-            ('simplex_scale_strategy', 0), dual)
+            ('simplex_scale_strategy', 0))
 
 
 __all__ = ['KEEP_TOL', 'Start', 'held_rows', 'points_in', 'smoothing_start',
