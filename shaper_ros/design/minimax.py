@@ -41,6 +41,11 @@ from .spec import DesignSpec
 # all of them, a dense column the solvers are slow with; the samples that
 # need a row get one (lazy.solve_lazy).
 STRIDE = 16
+# Up to this many rows the dual simplex solves a minimax LP cold faster
+# than the interior point with crossover (paper benchmark, five plants:
+# 990 / 1620 rows 21 / 41 ms against 24 / 48 ms; 3170 rows 142 against
+# 111 ms), and the re-solves that follow take no longer from its vertex.
+SIMPLEX_ROWS = 2000
 
 
 def parameter_samples(spec: DesignSpec) -> list[dict]:
@@ -57,6 +62,11 @@ def minimax_grid(spec: DesignSpec) -> Grid:
     N = opts.intervals
     ts = opts.sample_time or float(opts.final_time) / N
     return Grid(ts, final_steps(N, opts.limits == 'continuous'))
+
+
+def first_algorithm(dlp: DesignLP) -> str:
+    """Return the algorithm tried first on a minimax LP cold: by size."""
+    return 'simplex' if dlp.lp.shape[0] <= SIMPLEX_ROWS else 'ipm'
 
 
 def minimax_design(spec: DesignSpec, say: Progress,
@@ -96,8 +106,8 @@ def minimax_design(spec: DesignSpec, say: Progress,
     dlp = minimax_lp(spec, tf, N, samples, grid=grid, margin=margin,
                      stride=STRIDE)
     say(f'solving {dlp.lp.summary()}')
-    session = LPSession(dlp.lp, opts.solver_options(crossover=True),
-                        confirm=False)
+    session = LPSession(dlp.lp, opts.solver_options(
+        crossover=True, prefer=first_algorithm(dlp)), confirm=False)
     log: SolveLog = []
     sol, note, trouble = solve_minimax_lp(spec, dlp, session, samples,
                                           points, log, say)
@@ -286,5 +296,5 @@ def _failure(spec, status, message, log, t_start, dlp) -> DesignResult:
                         lp_summary=dlp.lp.summary(), **solve_totals(log))
 
 
-__all__ = ['STRIDE', 'parameter_samples', 'minimax_grid', 'minimax_design',
-           'solve_minimax_lp']
+__all__ = ['STRIDE', 'SIMPLEX_ROWS', 'first_algorithm', 'parameter_samples',
+           'minimax_grid', 'minimax_design', 'solve_minimax_lp']

@@ -36,8 +36,8 @@ from .budget import check_intervals
 from .formulation import minimax_lp
 from .grid import final_steps, Grid
 from .lazy import MARGIN, PointSet
-from .minimax import (minimax_design, minimax_grid, parameter_samples,
-                      solve_minimax_lp, STRIDE)
+from .minimax import (first_algorithm, minimax_design, minimax_grid,
+                      parameter_samples, solve_minimax_lp, STRIDE)
 from .plant import rigid_body_time
 from .result import (DesignResult, Progress, SearchPoint, solve_totals,
                      SolveLog)
@@ -184,7 +184,8 @@ def least_energy(spec: DesignSpec, say: Progress,
     dlp = minimax_lp(spec, grid.final_time, grid.intervals, samples,
                      grid=grid, margin=margin, stride=STRIDE,
                      minimize='energy')
-    session = LPSession(dlp.lp, opts.solver_options(crossover=True))
+    session = LPSession(dlp.lp, opts.solver_options(
+        crossover=True, prefer=first_algorithm(dlp)))
     log: SolveLog = []
     sol, note, trouble = solve_minimax_lp(spec, dlp, session, samples,
                                           PointSet(), log, say)
