@@ -231,6 +231,7 @@ def _cell(value, width: int, spec: str) -> str:
 
 def _format(rows: list[dict]) -> str:
     lines = [f"{'design':<10} {'N':>6} {'wall s':>8} {'cpu s':>7} "
+             f"{'unsmooth s':>10} "
              f"{'target':>7} {'before':>7} {'LPs':>4} {'value':>11} "
              f"{'vs conv':>9} {'vs full':>9} {'samples':>11} {'base s':>8} "
              f"{'speedup':>8} {'cost/N':>7} {'smooth s':>8} {'+smooth':>7}"]
@@ -254,7 +255,9 @@ def _format(rows: list[dict]) -> str:
         prev[r['design']] = r
         lines.append(f"{r['design']:<10} {r['N']:6d} "
                      f"{r['project_seconds']:8.3f} "
-                     f"{r['project_cpu_seconds']:7.3f} {target} {before} "
+                     f"{r['project_cpu_seconds']:7.3f} "
+                     f"{_cell(r.get('unsmoothed_seconds'), 10, '.3f')} "
+                     f'{target} {before} '
                      f"{r['project_lp_solves']:4d} {r['value']:11.7f} {err} "
                      f"{samples} {base} {_cell(growth, 7, '.2f')} "
                      f"{_cell(r.get('smoothing_seconds'), 8, '.3f')} "
@@ -287,8 +290,12 @@ def main(argv=None) -> int:
                    'pre_issue': PRE_ISSUE_NOTE})
         return 0
     print(_format(rows))
-    print('\nwall/cpu s: median of the project design (continuous-time '
-          'limits, certified); target: issue 9 on 2 cores; before: '
+    print('\nwall/cpu s: median of the project design as a user gets it '
+          '(continuous-time limits, certified, smoothed, with the worst case '
+          'over the uncertainty range); unsmooth s: the same with '
+          'design.smoothing: none, the design of issue 9 (which came before '
+          'the smoothing stage); target: issue 9 on 2 cores, for the '
+          'unsmoothed design and (issue 13) for wall s; before: '
           f'{PRE_ISSUE_NOTE}.')
     print('value: tf (s) or minimax F; vs conv: against the converged '
           f'optimum (full grid of N = {args.reference_n}, search to 1e-9); '
