@@ -9,7 +9,6 @@ calling thread while the node's executor spins in another one (see
 from __future__ import annotations
 
 from contextlib import contextmanager
-import re
 import threading
 import time
 from typing import Any, Callable, Iterator, Mapping
@@ -19,6 +18,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
+
+from .interface import parse_reset_integrated
 
 
 @contextmanager
@@ -192,9 +193,7 @@ def wait_for_force_link(node: Node, reset: str = '/plant_simulator/reset',
     seen = []
 
     def integrated() -> bool:
-        message = call(node, reset).message
-        found = re.search(r'since the last reset (\d+) force', message)
-        seen.append(int(found.group(1)) if found else 0)
+        seen.append(parse_reset_integrated(call(node, reset).message))
         return seen[-1] > 0
     wait_for(integrated, timeout, period=0.2,
              what=f'the simulator ({reset}) to integrate forces')

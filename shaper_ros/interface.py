@@ -20,7 +20,7 @@ import array
 import importlib
 import json
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -230,6 +230,28 @@ def parse_started(message: str) -> tuple[int, float]:
     """Return (maneuver, final time) of a :func:`started` message."""
     head, tail = message.rsplit(':', 1)
     return int(head.split()[1]), float(tail.split()[0])
+
+
+def reset_done(rest: Sequence[float], received: int, rejected: int,
+               non_finite: int, too_large: int, max_force: float,
+               skipped: int, clamped: int, resets: int) -> str:
+    """Return the simulator's ``~/reset`` response message: its tallies."""
+    return (f'at rest at {list(rest)}; since the last reset {received} '
+            f'force(s) integrated, {rejected} force(s) rejected '
+            f'({non_finite} non-finite, {too_large} beyond max_force '
+            f'{max_force:g} N), {skipped} sequence gap(s), {clamped} stamped '
+            f'too far back, {resets} state reset(s)')
+
+
+def parse_reset_integrated(message: str) -> int:
+    """
+    Return the forces integrated in a :func:`reset_done` message.
+
+    0 when the message holds no such tally (another reply, or cut short).
+    """
+    head, found, _ = message.partition(' force(s) integrated')
+    last = head.rsplit(' ', 1)[-1]
+    return int(last) if found and last.isdigit() else 0
 
 
 # ------------------------------------------------- shaper state for late joiners

@@ -19,12 +19,13 @@ import scipy.sparse as sp
 
 from .lp import LinearProgram, LPSolution, run_highs, solve_lp, SolverOptions
 
-# Above this many rows a warm re-solve prices with devex weights: the
-# steepest-edge weights cost a solve per row to start (after an interior
-# point solve there are none), 0.11 s of the paper's minimax design at N =
-# 6000 (6822 rows); its design 0.66 -> 0.52 s, at N = 20 000 (15 000 rows)
-# 1.03 -> 0.93 s; at N = 500 and 2000 (2000 and 4600 rows) steepest edge
-# is as fast or faster (shaper-bench's minimax, smoothed).
+# Above this many rows a warm re-solve of an LP first solved by the
+# interior point prices with devex weights too (a simplex instance has them
+# already, lp._highs_for): the steepest-edge weights cost a solve per row
+# to start (after an interior point solve there are none), 0.11 s of the
+# paper's minimax design at N = 6000 (6822 rows); its design 0.66 -> 0.52
+# s, at N = 20 000 (15 000 rows) 1.03 -> 0.93 s; at N = 2000 (4600 rows)
+# steepest edge is as fast or faster (shaper-bench's minimax, smoothed).
 DEVEX_ROWS = 5000
 
 

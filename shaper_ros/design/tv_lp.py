@@ -239,8 +239,7 @@ def _later_rows(spec: DesignSpec, tv: DesignLP, groups, design) -> list:
     return rows
 
 
-def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added,
-                statuses=None):
+def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added, statuses):
     """
     Extend the design's final basis to the smoothing LP, or None.
 
@@ -262,20 +261,20 @@ def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added,
     added : int or list
         The point rows appended after it: their count (all basic), or the
         design's status of each (None: basic).
-    statuses : (list, list), optional
-        The design basis's column and row statuses, read already.
+    statuses : (list, list) or None
+        The design basis's column and row statuses, read already (None
+        without a design basis).
 
     """
     if design is None or design[0] is None:
         return None
     import highspy
-    basis, x = design[:2]
+    x = design[1]
     S = highspy.HighsBasisStatus
     nr_tv, nv_tv = dlp.lp.shape
     m = dlp.grid.count - 1
     nr, nv = keep.size, nv_tv - 2 * m
-    cols, rows = statuses or (list(basis.col_status),
-                              list(basis.row_status))
+    cols, rows = statuses
     if isinstance(added, int):
         if len(rows) > nr + added:
             return None

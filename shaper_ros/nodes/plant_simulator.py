@@ -388,12 +388,9 @@ class PlantSimulator(Node):
         received, rejected, non_finite, too_large, clamped, skipped, \
             resets = counts
         response.success = True
-        response.message = cut(
-            f'at rest at {rest}; since the last reset {received} force(s) '
-            f'integrated, {rejected} force(s) rejected ({non_finite} '
-            f'non-finite, {too_large} beyond max_force {limit:g} N), '
-            f'{skipped} sequence gap(s), {clamped} stamped too far back, '
-            f'{resets} state reset(s)', 600)
+        response.message = cut(interface.reset_done(
+            rest, received, rejected, non_finite, too_large, limit, skipped,
+            clamped, resets), 600)
         return response
 
     @property
