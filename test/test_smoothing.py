@@ -72,8 +72,8 @@ def case_data(name: str, **design) -> dict:
                       'minimax': ('minimax', 'samples')}[name]
     extra = dict(final_time=6.60575, **paper.MINIMAX1) \
         if method == 'minimax' else {}
-    return paper.benchmark_data(method, intervals=N_PAPER, limits=limits,
-                                **{**extra, 'smoothing': 'tv', **design})
+    return paper.benchmark_data(method, limits=limits, **{
+        'intervals': N_PAPER, **extra, 'smoothing': 'tv', **design})
 
 
 def model(data: dict, values: dict | None = None):
@@ -469,3 +469,49 @@ def test_rows_left_out_come_back_where_needed(monkeypatch, name):
     tv = float(np.abs(np.diff(u)).sum())
     least = reference_variation(data, result)
     assert least * (1 - TV_REL) <= tv <= least * (1 + TV_REL)
+
+
+def test_held_differences_make_levels_with_free_ends():
+    # runs of RUN (4) or more equal values and the stretches between them
+    # are pieces; inside a piece of three or more every difference but the
+    # first and the last is held: by hand, pieces [0..4] (a run), [5..9]
+    # (chatter), [10..13] (a run at 0.3) and [14..16] (three values, a
+    # stretch: nothing inside to hold)
+    w = np.array([1, 1, 1, 1, 1, -1, 1, -1, 1, -1, 0.3, 0.3, 0.3, 0.3,
+                  -1, -1, -1], float)
+    held = smoothing_lp.held_differences(w)
+    assert held.shape == (16,)
+    assert np.flatnonzero(held).tolist() == [1, 2, 6, 7, 11]
+    assert not smoothing_lp.held_differences(np.array([1.0, -1.0])).any()
+    assert not smoothing_lp.held_differences(np.ones(2)).any()
+
+
+@pytest.mark.parametrize('name', ['nonrobust_continuous', 'robust'])
+def test_first_pass_starts_the_paper_designs(monkeypatch, name):
+    # on the paper's reach designs at N = 500 (the pass starts at
+    # FIRST_PASS_VALUES) the levels of the first pass meet every constraint
+    # (the pass is optimal); without the pass (it gives up at once) the
+    # smoothing reaches the same variation from the design's vertex, and
+    # at N_PAPER (below FIRST_PASS_VALUES) there is no pass
+    seen = []
+    first = smoothing._first_pass
+
+    def spy(*args):
+        out = first(*args)
+        seen.append(out.status)
+        return out
+    monkeypatch.setattr(smoothing, '_first_pass', spy)
+    assert smoothing.FIRST_PASS_VALUES > N_PAPER
+    design_profile(spec_from_dict(case_data(name)))
+    assert seen == []
+    data = case_data(name, intervals=500)
+    result = design_profile(spec_from_dict(data))
+    assert seen == ['optimal']
+    monkeypatch.setattr(smoothing, 'FIRST_PASS_PIVOTS', 0.0)
+    without = design_profile(spec_from_dict(data))
+    assert seen[1:] == ['numerical_error']
+    assert result.ok and without.ok
+    tv = [smoothing.total_variation(r.profile.values)
+          for r in (result, without)]
+    assert tv[0] == pytest.approx(tv[1], rel=1e-6)
+    assert tv[0] < smoothing.total_variation(result.raw_profile.values)

@@ -243,6 +243,8 @@ class SolverOptions:
         HiGHS options of the warm attempt only (e.g. the primal simplex for
         a warm basis that is primal feasible but not dual feasible: the
         objective changed).
+    iteration_limit : int, optional
+        Most simplex iterations per attempt (a quick try that gives up).
 
     """
 
@@ -250,6 +252,7 @@ class SolverOptions:
     time_limit: float = 120.0
     crossover: bool = False
     warm_options: tuple = ()
+    iteration_limit: int | None = None
 
 
 def _new_highs():
@@ -294,6 +297,9 @@ def _highs_for(lp: LinearProgram, attempt: str, options: SolverOptions):
     import highspy
     h = _new_highs()
     h.setOptionValue('time_limit', float(options.time_limit))
+    if options.iteration_limit is not None:
+        h.setOptionValue('simplex_iteration_limit',
+                         int(options.iteration_limit))
     if attempt == 'ipm':
         h.setOptionValue('solver', 'ipm')
         h.setOptionValue('run_crossover',
@@ -383,7 +389,8 @@ def run_highs(h, lp) -> tuple[str, Any, int]:
 
 def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
              warm_basis: Any = None, confirm: bool = True,
-             keep: list | None = None) -> LPSolution:
+             keep: list | None = None,
+             only: str | None = None) -> LPSolution:
     """
     Solve ``lp`` with HiGHS, checking the answer.
 
@@ -403,6 +410,10 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     keep : list, optional
         Receives the Highs instance of an optimal answer (for
         :class:`~shaper_ros.design.session.LPSession`).
+    only : str, optional
+        Make this one cold attempt (``simplex``, ``ipm``) and no other:
+        a quick try whose failure the caller handles (an ``infeasible``
+        verdict is then unconfirmed).
 
     Returns
     -------
@@ -415,7 +426,11 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     notes: list[str] = []
     iterations = 0
     infeasible_votes = 0
-    for attempt in _attempts(options, warm_basis is not None):
+    attempts = [only] if only else _attempts(options,
+                                             warm_basis is not None)
+    if only:
+        confirm = False
+    for attempt in attempts:
         h = _highs_for(lp, 'simplex' if attempt == 'warm' else attempt,
                        options)
         if attempt == 'warm':

@@ -53,14 +53,26 @@ from .force_profile import Profile
 from .formulation import DesignLP, reach_lp
 from .grid import final_steps, Grid
 from .lazy import PointSet, solve_lazy
-from .lp import INF
+from .lp import INF, solve_lp
 from .session import LPSession
 from .spec import DesignSpec
-from .tv_lp import points_in, smoothing_start, tv_lp, warm_options
+from .tv_lp import (first_pass_bounds, points_in, smoothing_start,
+                    tv_lp, warm_options)
 
 # Minimax: F is held at F (1 + F_TOL) (or the slack): the LP's F is a
 # vertex the solver reaches to its tolerance.
 F_TOL = 1e-6
+# The first pass (:func:`_first_pass`) gives up after this many pivots per
+# row of the LP: on the paper's reach designs it takes 0.07-0.14 (N = 500
+# to 6000); where levels cannot meet the limits (a damped chain whose least
+# variation ramps on its arcs) it failed after 0.4-1 per row, all of it
+# time lost.  It is tried from this many force values: below, the levels
+# of the paper's designs do not meet the limits (N = 100 to 300, the
+# transient of the arcs' entries spans several samples), and the pass
+# cost 3-5 ms of designs of 70-95 ms; above, it saved 7 ms at N = 500 and
+# 20-38 ms at N = 1000 to 6000 (nonrobust and robust).
+FIRST_PASS_PIVOTS = 0.25
+FIRST_PASS_VALUES = 400
 # A change of the force larger than this fraction of input_limit is a
 # switch.
 SWITCH_TOL = 1e-6
@@ -126,8 +138,14 @@ smoothing_start` chooses (of the point groups from ``built`` on, found
     for count, i, j, v, lo, up in start.rows:
         if count:
             session.add_rows(lo, up, i, j, v)
-    sol = session.solve(warm_basis=start.basis)
-    solves = 1
+    basis, solves = start.basis, 1
+    if dlp.kind == 'reach' and design is not None and basis is not None \
+            and dlp.grid.count >= FIRST_PASS_VALUES:
+        first = _first_pass(session, dlp, design[1])
+        solves += 1
+        basis = first.basis if first.ok and first.basis is not None \
+            else basis
+    sol = session.solve(warm_basis=basis)
     if sol.ok and phase is not None:
         out = solve_lazy(spec, dlp, session, start.points, models, sol,
                          continuous=phase == 'continuous')
@@ -140,6 +158,27 @@ smoothing_start` chooses (of the point groups from ``built`` on, found
     if not sol.ok:
         return None, f'smoothing LP: {sol.status}: {sol.message}', solves
     return sol.x, '', solves
+
+
+def _first_pass(session: LPSession, tv: DesignLP, x: np.ndarray):
+    """
+    Solve the smoothing LP with the force held in levels, cold.
+
+    The differences :func:`~shaper_ros.design.tv_lp.held_differences`
+    finds in the design's answer ``x`` are held at zero: the LP presolves
+    to a fraction of its size (nonrobust N = 2000: 645 rows and 203
+    columns of 2087 and 3499), and its vertex is a vertex of the smoothing
+    LP from which the primal simplex proves (or improves) the least
+    variation.  On the paper's reach designs at N = 500 to 6000 its
+    variation is already the least.  Returns the LPSolution (not optimal
+    where the levels cannot meet the constraints).
+    """
+    upper = first_pass_bounds(tv, x[tv.inputs])
+    lp = session.lp
+    return solve_lp(replace(lp, col_upper=upper), replace(
+        session.options, warm_options=(),
+        iteration_limit=int(FIRST_PASS_PIVOTS * lp.shape[0])),
+        only='simplex')
 
 
 def _outcome(spec: DesignSpec, raw: Profile, values, ts: float, why: str,
