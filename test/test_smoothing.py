@@ -27,6 +27,7 @@ import scipy.sparse as sp
 
 from shaper_ros import paper
 from shaper_ros.design import design_profile, smoothing, spec_from_dict
+from shaper_ros.design import tv_levels
 from shaper_ros.design import tv_lp as smoothing_lp
 
 N_PAPER = 200              # the paper's plant at N = 200 keeps the LPs small
@@ -479,11 +480,11 @@ def test_held_differences_make_levels_with_free_ends():
     # stretch: nothing inside to hold)
     w = np.array([1, 1, 1, 1, 1, -1, 1, -1, 1, -1, 0.3, 0.3, 0.3, 0.3,
                   -1, -1, -1], float)
-    held = smoothing_lp.held_differences(w)
+    held = tv_levels.held_differences(w)
     assert held.shape == (16,)
     assert np.flatnonzero(held).tolist() == [1, 2, 6, 7, 11]
-    assert not smoothing_lp.held_differences(np.array([1.0, -1.0])).any()
-    assert not smoothing_lp.held_differences(np.ones(2)).any()
+    assert not tv_levels.held_differences(np.array([1.0, -1.0])).any()
+    assert not tv_levels.held_differences(np.ones(2)).any()
 
 
 @pytest.mark.parametrize('name', ['nonrobust_continuous', 'robust'])
@@ -498,7 +499,7 @@ def test_first_pass_starts_the_paper_designs(monkeypatch, name):
 
     def spy(*args):
         out = first(*args)
-        seen.append(out.status)
+        seen.append(out[1].status)
         return out
     monkeypatch.setattr(smoothing, '_first_pass', spy)
     assert smoothing.FIRST_PASS_VALUES > N_PAPER

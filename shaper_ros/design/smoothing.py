@@ -56,8 +56,8 @@ from .lazy import PointSet, solve_lazy
 from .lp import INF, solve_lp
 from .session import LPSession
 from .spec import DesignSpec
-from .tv_lp import (first_pass_bounds, points_in, smoothing_start,
-                    tv_lp, warm_options)
+from .tv_levels import levels_lp
+from .tv_lp import points_in, smoothing_start, tv_lp, warm_options
 
 # Minimax: F is held at F (1 + F_TOL) (or the slack): the LP's F is a
 # vertex the solver reaches to its tolerance.
@@ -141,10 +141,9 @@ smoothing_start` chooses (of the point groups from ``built`` on, found
     basis, solves = start.basis, 1
     if dlp.kind == 'reach' and design is not None and basis is not None \
             and dlp.grid.count >= FIRST_PASS_VALUES:
-        first = _first_pass(session, dlp, design[1])
-        solves += 1
-        basis = first.basis if first.ok and first.basis is not None \
-            else basis
+        first, sol = _first_pass(session, dlp, design[1])
+        solves += sol is not None
+        basis = first or basis
     sol = session.solve(warm_basis=basis)
     if sol.ok and phase is not None:
         out = solve_lazy(spec, dlp, session, start.points, models, sol,
@@ -164,21 +163,26 @@ def _first_pass(session: LPSession, tv: DesignLP, x: np.ndarray):
     """
     Solve the smoothing LP with the force held in levels, cold.
 
-    The differences :func:`~shaper_ros.design.tv_lp.held_differences`
-    finds in the design's answer ``x`` are held at zero: the LP presolves
-    to a fraction of its size (nonrobust N = 2000: 645 rows and 203
-    columns of 2087 and 3499), and its vertex is a vertex of the smoothing
-    LP from which the primal simplex proves (or improves) the least
-    variation.  On the paper's reach designs at N = 500 to 6000 its
-    variation is already the least.  Returns the LPSolution (not optimal
-    where the levels cannot meet the constraints).
+    The levels (:mod:`~shaper_ros.design.tv_levels`) are read off the
+    design's answer ``x``; the LP they leave (nonrobust N = 2000: 1126
+    rows and 588 columns of 2087 and 3499) is solved by the dual simplex
+    after presolve, and its vertex extended to a vertex of the smoothing
+    LP, from which the primal simplex proves (or goes on to) the least
+    variation.  On the paper's reach designs at N = 500 to 6000 the
+    levels' variation is already the least.  Returns (the smoothing LP's
+    basis or None, the pass's LPSolution or None: no level to hold).
     """
-    upper = first_pass_bounds(tv, x[tv.inputs])
     lp = session.lp
-    return solve_lp(replace(lp, col_upper=upper), replace(
+    levels = levels_lp(lp, tv.inputs, x[tv.inputs])
+    if levels is None:
+        return None, None
+    sol = solve_lp(levels.lp, replace(
         session.options, warm_options=(),
         iteration_limit=int(FIRST_PASS_PIVOTS * lp.shape[0])),
         only='simplex')
+    if not sol.ok or sol.basis is None:
+        return None, sol
+    return levels.basis(sol.basis), sol
 
 
 def _outcome(spec: DesignSpec, raw: Profile, values, ts: float, why: str,

@@ -25,11 +25,6 @@ from .spec import DesignSpec
 # Point rows the design's basis does not know start in the smoothing LP
 # if its answer is this close to their bounds (units of the bound).
 KEEP_TOL = 1e-9
-# The first pass (:func:`first_pass_bounds`): this many equal force values
-# in a row of the design's answer make a run (a bang arc); values this
-# close (units of the scaled force, one at the input limit) are equal.
-RUN = 4
-SAME_TOL = 1e-9
 
 
 def tv_lp(dlp: DesignLP,
@@ -67,63 +62,6 @@ def tv_lp(dlp: DesignLP,
                  'tv_down': slice(nv + m, nv + 2 * m)},
         rows={**lp.rows, 'tv': slice(nr, nr + m)})
     return replace(dlp, lp=new)
-
-
-def held_differences(w: np.ndarray) -> np.ndarray:
-    """
-    Return which differences ``w_(j+1) - w_j`` the first pass holds at 0.
-
-    The design's answer ``w`` (K values) is cut into pieces: its runs of
-    RUN or more equal values (the bang arcs) and the stretches between
-    them (the arcs where it chatters, and the switches).  Inside a piece of
-    three or more values every difference but the first and the last is
-    held, so the piece is one value whose end values are free: a run may
-    end a sample earlier or later, a chattering arc becomes a level.  The
-    least total variation of the paper's designs has this form (13 jumps
-    at N = 500 and 2000, on arcs where the design chatters).
-
-    Returns
-    -------
-    ndarray of bool, shape (K - 1,)
-
-    """
-    w = np.asarray(w, float)
-    k = w.size
-    if k < 3:
-        return np.zeros(max(k - 1, 0), bool)
-    same = np.abs(np.diff(w)) <= SAME_TOL
-    # runs of equal values: their first samples and lengths
-    first = np.r_[0, np.flatnonzero(~same) + 1]
-    length = np.diff(np.r_[first, k])
-    in_run = np.repeat(length >= RUN, length)
-    # a piece starts where a long run starts, or where a run ends
-    new = np.r_[True, (in_run[1:] != in_run[:-1])
-                | (in_run[1:] & ~same)]
-    piece = np.cumsum(new) - 1
-    starts = np.flatnonzero(new)
-    ends = np.r_[starts[1:], k] - 1
-    j = np.arange(k - 1)
-    return (piece[j] == piece[j + 1]) & (j >= starts[piece[j]] + 1) \
-        & (j + 1 <= ends[piece[j]] - 1)
-
-
-def first_pass_bounds(tv: DesignLP, w: np.ndarray) -> np.ndarray:
-    """
-    Return the column upper bounds of the smoothing LP's first pass.
-
-    The columns ``p_j, q_j`` of the differences :func:`held_differences`
-    holds (from the design's force values ``w``) are bounded at 0, so the
-    pass solves for a profile of a few levels: an LP that presolves to a
-    fraction of the smoothing LP.  Its answer is a vertex of the smoothing
-    LP too (a feasible profile), the start of the full LP's solve.
-    """
-    lp = tv.lp
-    held = held_differences(w)
-    upper = lp.col_upper.copy()
-    for name in ('tv_up', 'tv_down'):
-        sl = lp.columns[name]
-        upper[sl][held] = 0.0
-    return upper
 
 
 def points_in(dlp: DesignLP) -> int:
@@ -381,6 +319,5 @@ def warm_options(dlp: DesignLP) -> tuple:
             ('simplex_scale_strategy', 0))
 
 
-__all__ = ['KEEP_TOL', 'RUN', 'SAME_TOL', 'Start', 'first_pass_bounds',
-           'held_differences', 'held_rows', 'points_in', 'smoothing_start',
+__all__ = ['KEEP_TOL', 'Start', 'held_rows', 'points_in', 'smoothing_start',
            'tv_lp', 'warm_options']
