@@ -15,8 +15,9 @@ import math
 
 import pytest
 from shaper_ros.design.search import (Bracket, bracket, next_trial,
-                                      predict_root, resolution_levels,
-                                      secant_root, TrialPoint)
+                                      PREDICT_REACH, predict_root,
+                                      resolution_levels, secant_root,
+                                      TrialPoint)
 
 
 def power_gamma(t_star, p, calls=None):
@@ -111,23 +112,40 @@ def test_straddle(offset_in_tol):
 
 @pytest.mark.parametrize('p', [1.0, 2.0, 3.5])
 def test_predict_stops_at_a_point_near_the_root(p):
-    # only the root is wanted: both ends, and a point within tol/3 of the
-    # root by its g and the slope; its secant predicts the root closely
+    # only the root is wanted: both ends, and a point within PREDICT_REACH
+    # of the root by its g and the slope; the estimate through the points
+    # nearest the root predicts it (exactly for these power laws, linear
+    # in log tf), with no more evaluations than pinning it
     tol = 2e-4
     t_star = 5.94
     calls, plain = [], []
     start = math.log(1.5 * 0.7 * t_star)
     result = bracket(power_gamma(t_star, p, calls), start, 2.0, tol,
                      predict=True)
-    bracket(power_gamma(t_star, p, plain), start, 2.0, tol)
+    plain_result = bracket(power_gamma(t_star, p, plain), start, 2.0, tol)
     assert result.lo is not None and result.hi is not None
     assert result.lo.gamma < 1.0 <= result.hi.gamma
     # (a trial lands exactly tol/3 past the root: equal up to rounding)
     assert min(abs(result.lo.g), abs(result.hi.g)) <= \
-        result.slope * tol / 3 * (1 + 1e-9)
-    assert abs(secant_root(result.lo, result.hi) - math.log(t_star)) \
-        <= tol / 3
+        result.slope * max(tol / 3, PREDICT_REACH) * (1 + 1e-9)
+    assert abs(result.root - math.log(t_star)) <= 1e-9
     assert len(calls) <= len(plain)
+    assert plain_result.root is None
+
+
+def test_predict_is_as_close_as_a_pinned_root_off_a_power_law():
+    # log gamma curved in log tf: the estimate from a point PREDICT_REACH
+    # away is still within tol/3 of the root, as pinning the bracket to
+    # tol/3 would give
+    tol = 2e-4
+    t_star = 5.94
+    result = bracket(saturating_gamma(t_star), math.log(0.6 * t_star), 2.0,
+                     tol, predict=True)
+    assert result.lo.gamma < 1.0 <= result.hi.gamma
+    assert abs(result.root - math.log(t_star)) <= tol / 3
+    plain = bracket(saturating_gamma(t_star), math.log(0.6 * t_star), 2.0,
+                    tol)
+    assert plain.root is None and plain.hi.s - plain.lo.s <= tol
 
 
 def test_bracket_reports_failure():

@@ -111,10 +111,17 @@ def reference_variation(data: dict, result) -> float:
     else:
         extra = None
         if method == 'robust':
-            h = 1e-4
-            plus = condensed_matrices(tf, N, *two_mass(k=1 + h), DEFLECTION)
-            minus = condensed_matrices(tf, N, *two_mass(k=1 - h), DEFLECTION)
-            extra = (plus[0] - minus[0]) / (2 * h)
+            # the terminal state's derivative in k by the five-point
+            # central difference (error of order h^4, 1e-12 here): at the
+            # optimal time the feasible set is thin, and the least
+            # variation moves with the last 1e-8 of these rows
+            h = 1e-3
+
+            def terminal(dk):
+                return condensed_matrices(tf, N, *two_mass(k=1 + dk),
+                                          DEFLECTION)[0]
+            extra = (8 * (terminal(h) - terminal(-h))
+                     - (terminal(2 * h) - terminal(-2 * h))) / (12 * h)
         out = state_lp(tf, N, A, B, limits, target, u_max, sub,
                        MARGIN if continuous else 0.0, extra,
                        result.profile.values)
@@ -487,13 +494,15 @@ def test_held_differences_make_levels_with_free_ends():
     assert not tv_levels.held_differences(np.ones(2)).any()
 
 
-@pytest.mark.parametrize('name', ['nonrobust_continuous', 'robust'])
-def test_first_pass_starts_the_paper_designs(monkeypatch, name):
-    # on the paper's reach designs at N = 500 (the pass starts at
-    # FIRST_PASS_VALUES) the levels of the first pass meet every constraint
-    # (the pass is optimal); without the pass (it gives up at once) the
-    # smoothing reaches the same variation from the design's vertex, and
-    # at N_PAPER (below FIRST_PASS_VALUES) there is no pass
+@pytest.mark.parametrize('method', ['time_optimal', 'robust'])
+def test_first_pass_starts_the_paper_designs(monkeypatch, method):
+    # the paper's reach designs at N = 500 with continuous limits (the
+    # pass starts at FIRST_PASS_VALUES; the continuous search ends at the
+    # top of its tolerance, which leaves the smoothing room): the levels
+    # of the first pass meet every constraint (the pass is optimal);
+    # without the pass (it gives up at once) the smoothing reaches the
+    # same variation from the design's vertex; at N_PAPER (below
+    # FIRST_PASS_VALUES) there is no pass
     seen = []
     first = smoothing._first_pass
 
@@ -503,13 +512,16 @@ def test_first_pass_starts_the_paper_designs(monkeypatch, name):
         return out
     monkeypatch.setattr(smoothing, '_first_pass', spy)
     assert smoothing.FIRST_PASS_VALUES > N_PAPER
-    design_profile(spec_from_dict(case_data(name)))
+
+    def data(n):
+        return paper.benchmark_data(method, intervals=n, limits='continuous',
+                                    smoothing='tv')
+    design_profile(spec_from_dict(data(N_PAPER)))
     assert seen == []
-    data = case_data(name, intervals=500)
-    result = design_profile(spec_from_dict(data))
+    result = design_profile(spec_from_dict(data(500)))
     assert seen == ['optimal']
     monkeypatch.setattr(smoothing, 'FIRST_PASS_PIVOTS', 0.0)
-    without = design_profile(spec_from_dict(data))
+    without = design_profile(spec_from_dict(data(500)))
     assert seen[1:] == ['numerical_error']
     assert result.ok and without.ok
     tv = [smoothing.total_variation(r.profile.values)

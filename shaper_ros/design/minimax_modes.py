@@ -298,14 +298,14 @@ def shortest_time(spec: DesignSpec, say: Progress,
     for n in levels:
         say(f'shortest minimax time at N = {n}')
         scale = _Scale(spec, samples, log, say, None)
-        lo, hi, slope, failure = bracket(
+        lo, hi, slope, failure, root = bracket(
             lambda tf: scale(Grid.uniform(tf, n)),
             predict_root(roots, n, s_pred), slope,
             max(opts.time_tolerance, COARSE_TOLERANCE),
-            straddle=bool(roots))
+            straddle=bool(roots), predict=True)
         if failure is not None or lo is None or hi is None:
             break
-        s_pred = secant_root(lo, hi)
+        s_pred = secant_root(lo, hi) if root is None else root
         roots.append((n, s_pred))
     scale = _Scale(spec, samples, log, say, PointSet())
     if ts:
@@ -323,7 +323,7 @@ def shortest_time(spec: DesignSpec, say: Progress,
     else:
         say(f'shortest minimax time at N = {top}')
         steps = final_steps(top, continuous)
-        lo, hi, slope, failure = bracket(
+        lo, hi, slope, failure, _ = bracket(
             lambda tf: scale(Grid(tf / top, steps)),
             predict_root(roots, top, s_pred), slope, opts.time_tolerance,
             straddle=bool(roots))

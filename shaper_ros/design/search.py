@@ -41,6 +41,13 @@ ASYMPTOTIC_CHANGE = 1e-3
 # The search gives up this far (in log tf) from its start without a
 # crossing of gamma = 1.
 GIVE_UP = 12.0
+# A coarse level (``predict``) stops at a point this close to the root (in
+# log tf, by its g and the slope) and predicts the root by the secant or
+# inverse quadratic through the points nearest it: a step this short is
+# accurate to about its square (the paper's N = 83 level: its third trial
+# 2.1e-3 from the root predicts it to 2e-5, where a fourth trial was
+# spent; the next level's root is 9e-5 away).
+PREDICT_REACH = 5e-3
 
 
 @dataclass
@@ -81,6 +88,9 @@ class Bracket(NamedTuple):
         Last secant slope d log gamma / d log tf (for the next level).
     failure : Any
         None, or the payload of the evaluation that failed.
+    root : float or None
+        With ``predict`` and both ends: the estimated root (log tf)
+        (:func:`root_estimate`); else None.
 
     """
 
@@ -88,6 +98,7 @@ class Bracket(NamedTuple):
     hi: TrialPoint | None
     slope: float
     failure: Any
+    root: float | None = None
 
 
 def secant_root(lo: TrialPoint, hi: TrialPoint) -> float:
@@ -125,6 +136,23 @@ def _inverse_quadratic(points: Sequence[TrialPoint]) -> float | None:
                 term *= b.g / (b.g - a.g)
         est += term
     return est
+
+
+def root_estimate(lo: TrialPoint, hi: TrialPoint,
+                  near: Sequence[TrialPoint] = ()) -> float:
+    """
+    Return the estimated root (log tf) inside the bracket [lo, hi].
+
+    The inverse quadratic through the three points of ``near`` closest to
+    the root (by |g|), or the secant through the two closest, where it
+    falls inside the bracket; else the secant through the ends.
+    """
+    close = sorted(near, key=lambda p: abs(p.g))[:3]
+    for guess in (_inverse_quadratic(close), _inverse_quadratic(
+            close[:2])):
+        if guess is not None and lo.s < guess < hi.s:
+            return guess
+    return secant_root(lo, hi)
 
 
 def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
@@ -165,13 +193,7 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
         width = hi.s - lo.s
         if stalled or hi.g == lo.g:
             return lo.s + 0.5 * width
-        est = secant_root(lo, hi)
-        close = sorted(near, key=lambda p: abs(p.g))[:3]
-        for guess in (_inverse_quadratic(close), _inverse_quadratic(
-                close[:2])):
-            if guess is not None and lo.s < guess < hi.s:
-                est = guess
-                break
+        est = root_estimate(lo, hi, near)
         if hi.s - (est - tol / 3) <= tol:
             trial = est - tol / 3
         elif (est + tol / 3) - lo.s <= tol:
@@ -218,7 +240,8 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
     predict : bool, optional
         Only the root's position is wanted (a coarse level of the ladder):
         stop, with both ends known, at a point whose ``|g| / slope`` is at
-        most ``tol / 3``, however wide the bracket.
+        most ``max(tol / 3, PREDICT_REACH)``, however wide the bracket,
+        with the estimated root in ``root``.
 
     Returns
     -------
@@ -254,7 +277,8 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
         if lo is not None and hi is not None:
             width = hi.s - lo.s
             if width <= tol:
-                return Bracket(lo, hi, slope, None)
+                return Bracket(lo, hi, slope, None, root_estimate(
+                    lo, hi, tried) if predict else None)
             if hi.g > lo.g:
                 slope = (hi.g - lo.g) / width
             widths.append(width)
@@ -262,9 +286,10 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
         if stalled:
             widths.clear()
         if predict and lo is not None and hi is not None and \
-                abs(g) <= slope * tol / 3:
+                abs(g) <= slope * max(tol / 3, PREDICT_REACH):
             # a point this close to the root pins it for a prediction
-            return Bracket(lo, hi, slope, None)
+            return Bracket(lo, hi, slope, None,
+                           root_estimate(lo, hi, tried))
         if straddle and count == 0 and hi is not None and \
                 hi.s - hi.g / slope >= s0 - tol / 3:
             # the slope puts the root inside the straddle: its other side
@@ -428,6 +453,7 @@ def resolution_levels(intervals: int, omega: float, guess: float
     return levels
 
 
-__all__ = ['Gamma', 'TrialPoint', 'Bracket', 'secant_root', 'next_trial',
+__all__ = ['Gamma', 'TrialPoint', 'Bracket', 'PREDICT_REACH',
+           'secant_root', 'root_estimate', 'next_trial',
            'bracket', 'integer_bracket', 'predict_root', 'resolution_levels',
            'GIVE_UP']

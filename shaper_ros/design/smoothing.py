@@ -23,12 +23,17 @@ q``).  Above N = 1000 the force is held over groups of samples
 values, which is the profile's own (it changes only between groups), and
 the least among profiles held on those groups.
 
-The LP (:mod:`~shaper_ros.design.tv_lp`) is solved by the primal simplex
-from the design's final vertex, without the bound perturbation, and for
-the reach LPs without the limit rows whose slacks are basic there (the
-lazy loop adds back those the smoothed profile needs): on the paper's
-designs at N = 500 to 20 000 the stage adds 26 to 52 % to a design's time
-where it added 28 to 186 % (shaper-bench, ``+smooth``, idle).
+The LP (:mod:`~shaper_ros.design.tv_lp`) is solved by the primal simplex,
+without the bound perturbation, and for the reach LPs without the limit
+rows whose slacks are basic in the design's final basis (the lazy loop
+adds back those the smoothed profile needs).  It starts from the design's
+final vertex, or, for the reach LPs of FIRST_PASS_VALUES force values or
+more, from the vertex of a first pass with the force held in levels
+(:mod:`~shaper_ros.design.tv_levels`), a few pivots from the least
+variation.  On the paper's designs at N = 500 to 20 000 the stage adds 16
+to 26 % to the time of the time-optimal and robust designs and 27 to 44 %
+to the minimax's (shaper-bench, ``+smooth``, idle); from the design's
+vertex it added 34 to 51 % and 26 to 44 %.
 
 The smoothed profile is verified and certified like the LP's
 (:func:`~shaper_ros.design.checks.verify_reach`,

@@ -200,7 +200,7 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         # from its own by more than COARSE_TOLERANCE: no need to pin it
         tol = opts.time_tolerance if n == levels[-1] else \
             max(opts.time_tolerance, COARSE_TOLERANCE)
-        lo, hi, slope, failure = bracket(
+        lo, hi, slope, failure, root = bracket(
             lambda tf: reach(Grid.uniform(tf, n)),
             predict_root(roots, n, s_pred), slope, tol,
             straddle=bool(roots), predict=n != levels[-1])
@@ -208,7 +208,7 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
             return _failed(spec, failure, log, n)
         if lo is None or hi is None:
             return _search_failed(spec, hi, log, n)
-        s_pred = secant_root(lo, hi)
+        s_pred = secant_root(lo, hi) if root is None else root
         roots.append((n, s_pred))
     found = {'lo': lo, 'hi': hi, 'slope': slope, 'levels': levels,
              'samples': math.exp(hi.s), 'samples_n': top, 'points': None,
@@ -252,8 +252,8 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         start = s1 + tol / 3
     else:
         start = s_pred
-    c_lo, c_hi, slope, failure = bracket(gamma, start, slope, tol,
-                                         straddle=not uniform)
+    c_lo, c_hi, slope, failure, _ = bracket(gamma, start, slope, tol,
+                                            straddle=not uniform)
     if failure is not None:
         return _failed(spec, failure, log, intervals)
     if c_hi is None or (c_lo is None and not uniform):
