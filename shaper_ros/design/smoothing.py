@@ -30,10 +30,10 @@ adds back those the smoothed profile needs).  It starts from the design's
 final vertex, or, for the reach LPs of FIRST_PASS_VALUES force values or
 more, from the vertex of a first pass with the force held in levels
 (:mod:`~shaper_ros.design.tv_levels`), a few pivots from the least
-variation.  On the paper's designs at N = 500 to 20 000 the stage adds 16
-to 26 % to the time of the time-optimal and robust designs and 27 to 44 %
+variation.  On the paper's designs at N = 500 to 20 000 the stage adds 19
+to 27 % to the time of the time-optimal and robust designs and 26 to 43 %
 to the minimax's (shaper-bench, ``+smooth``, idle); from the design's
-vertex it added 34 to 51 % and 26 to 44 %.
+vertex it added 34 to 51 % to the former.
 
 The smoothed profile is verified and certified like the LP's
 (:func:`~shaper_ros.design.checks.verify_reach`,
@@ -74,8 +74,8 @@ F_TOL = 1e-6
 # time lost.  It is tried from this many force values: below, the levels
 # of the paper's designs do not meet the limits (N = 100 to 300, the
 # transient of the arcs' entries spans several samples), and the pass
-# cost 3-5 ms of designs of 70-95 ms; above, it saved 7 ms at N = 500 and
-# 20-38 ms at N = 1000 to 6000 (nonrobust and robust).
+# cost 3-5 ms of designs of 70-95 ms; above, it saved 11-14 ms at N = 500
+# and 33-59 ms at N = 1000 to 6000 (nonrobust and robust).
 FIRST_PASS_PIVOTS = 0.25
 FIRST_PASS_VALUES = 400
 # A change of the force larger than this fraction of input_limit is a
