@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from shaper_ros.design import design_profile, spec_from_dict
+from shaper_ros.design import range_check as range_check_module
 from shaper_ros.design.range_check import range_check, RANGE_TOLERANCE
 
 K_FINE = np.linspace(0.7, 1.3, 2000)
@@ -266,3 +267,24 @@ def test_stiff_plant_against_long_steps_is_skipped_not_swept():
     message = report['range_check']['message']
     assert message.startswith('range check skipped') and \
         f'over {MAX_ARCS}' in message, message
+
+
+@pytest.mark.parametrize('worst, cuts', [
+    # the worst found on the face at 0 (the paper's k1 = 0.7): a quarter,
+    # a quarter and a half of the box, the narrowest at that face
+    ([[0.0, 0.5]], [0.0, 0.25, 0.5, 1.0]),
+    ([[1.0, 0.2]], [0.0, 0.5, 0.75, 1.0]),
+    # inside the box, outside it, or none: the halves
+    ([[0.3, 0.5]], [0.0, 0.5, 1.0]),
+    ([[0.0, 3.0]], [0.0, 0.5, 1.0]),
+    ([], [0.0, 0.5, 1.0]),
+])
+def test_failing_boxes_split_toward_a_worst_case_on_their_face(worst, cuts):
+    # across the widest side relative to the range: the first, 1 of a
+    # span of 2, against the second's 1 of 4
+    a, b, span = np.array([0.0, 0.0]), np.array([1.0, 1.0]), np.array(
+        [2.0, 4.0])
+    parts = range_check_module._split(a, b, span, [np.array(q) for q in
+                                                   worst])
+    assert [p[0][0] for p in parts] + [parts[-1][1][0]] == cuts
+    assert all(p[0][1] == 0.0 and p[1][1] == 1.0 for p in parts)

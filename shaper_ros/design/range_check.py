@@ -19,7 +19,8 @@ box's centre are simulated, and the largest value found there (a value
 the output certainly takes: the bound less its interpolation error) is
 the worst found.  Every box whose bound exceeds the worst found by more
 than ``tolerance`` (relative) is halved across its widest side (relative
-to the range), until none does (certified) or the plant cap was reached
+to the range; cut at a quarter and a half of it from a face on which the
+worst found lies), until none does (certified) or the plant cap was reached
 or ``RANGE_SECONDS`` (times 4 per further parameter) passed (``certified`` False; the
 bounds are still bounds, looser than asked).  The gap shrinks as r^2 near
 an interior worst case and at the faces of the box.
@@ -273,12 +274,19 @@ def box_check(spec: DesignSpec, profile: Profile,
             done = keep
             break
         widths = [float(((b - a) / span).max()) for a, b, _, _ in todo]
-        if len(points) + 2 * len(todo) > cap or \
+        if len(points) + 3 * len(todo) > cap or \
                 time.perf_counter() - t0 > RANGE_SECONDS * 4 ** (d - 1) or \
                 min(widths) < 1e-12:
             break
         done = keep
-        todo = [half for a, b, _, _ in todo for half in _halves(a, b, span)]
+        # where the largest values were found (each output, the energy)
+        at = np.array(points, float).reshape(-1, d)
+        where = [at[int(np.argmax([pk[i] for pk in peaks]))]
+                 for i in range(len(names))] + [at[int(np.argmax(energy))]]
+        todo = [part for a, b, up, e_up in todo for part in _split(
+            a, b, span, [where[i] for i in range(len(names))
+                         if up[i] > best[i] + tol[i]]
+            + ([where[-1]] if e_up > e_best + e_tol else []))]
     return BoxCheck(
         parameters=tuple(u.parameter for u in uncs), lows=lows, highs=highs,
         points=np.array(points, float).reshape(-1, d),
@@ -294,13 +302,36 @@ def box_check(spec: DesignSpec, profile: Profile,
         seconds=time.perf_counter() - t0)
 
 
-def _halves(a: np.ndarray, b: np.ndarray, span: np.ndarray):
-    """Return the halves of the box [a, b] across its widest side."""
+def _split(a: np.ndarray, b: np.ndarray, span: np.ndarray,
+           worst: Sequence[np.ndarray] = ()) -> list:
+    """
+    Return the parts of the box [a, b] across its widest side.
+
+    The halves; but where one of ``worst`` (points of the largest values
+    found, which the box's bounds exceed) lies on the box's face across
+    that side, the cuts at a quarter and a half of the width from that
+    face: the gap between a bound and the value at a face shrinks as the
+    square of the width, and the part at the face is as narrow as two
+    rounds of halving make it, in one (the paper's designs: their worst
+    case at k1 = 0.7, three rounds of the sweep instead of four).
+    """
     i = int(np.argmax((b - a) / span))
-    mid = 0.5 * (a[i] + b[i])
-    b1, a2 = b.copy(), a.copy()
-    b1[i], a2[i] = mid, mid
-    return (a, b1), (a2, b)
+    width = b[i] - a[i]
+    cuts = [a[i], a[i] + 0.5 * width, b[i]]
+    for q in worst:
+        if np.all(q >= a) and np.all(q <= b):
+            if q[i] == a[i]:
+                cuts = [a[i], a[i] + 0.25 * width, a[i] + 0.5 * width, b[i]]
+                break
+            if q[i] == b[i]:
+                cuts = [a[i], b[i] - 0.5 * width, b[i] - 0.25 * width, b[i]]
+                break
+    parts = []
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        pa, pb = a.copy(), b.copy()
+        pa[i], pb[i] = lo, hi
+        parts.append((pa, pb))
+    return parts
 
 
 def range_check(spec: DesignSpec, profile: Profile,
