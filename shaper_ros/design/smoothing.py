@@ -147,7 +147,8 @@ smoothing_start` chooses (of the point groups from ``built`` on, found
     if dlp.kind == 'reach' and design is not None and basis is not None \
             and dlp.grid.count >= FIRST_PASS_VALUES:
         first, sol = _first_pass(session, dlp, design[1])
-        solves += sol is not None
+        if sol is not None:
+            solves += 1
         basis = first or basis
     sol = session.solve(warm_basis=basis)
     if sol.ok and phase is not None:
