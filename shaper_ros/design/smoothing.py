@@ -171,7 +171,7 @@ def _first_pass(session: LPSession, tv: DesignLP, x: np.ndarray):
 
     The levels (:mod:`~shaper_ros.design.tv_levels`) are read off the
     design's answer ``x``; the LP they leave (nonrobust N = 2000: 1126
-    rows and 588 columns of 2087 and 3499) is solved by the dual simplex
+    rows and 616 columns of 2087 and 3499) is solved by the dual simplex
     after presolve, and its vertex extended to a vertex of the smoothing
     LP, from which the primal simplex proves (or goes on to) the least
     variation.  On the paper's reach designs at N = 500 to 6000 the

@@ -9,7 +9,7 @@ least variation has few levels: on the paper's designs 13 jumps at N =
 solves the LP with the force held in levels (:func:`held_differences`
 reads them off the design's answer): :func:`levels_lp` merges the force
 columns of each level into one and drops the rows and columns of the
-differences held at zero (nonrobust N = 2000: 1126 rows and 588 columns of
+differences held at zero (nonrobust N = 2000: 1126 rows and 616 columns of
 2087 and 3499), HiGHS solves that cold, and :meth:`LevelsLP.basis`
 extends its final basis to a vertex of the smoothing LP (the same
 profile, feasible there), where the full LP's primal simplex starts: it
