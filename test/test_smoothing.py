@@ -494,6 +494,45 @@ def test_held_differences_make_levels_with_free_ends():
     assert not tv_levels.held_differences(np.ones(2)).any()
 
 
+def test_level_drift_tells_levels_from_ramps():
+    # chatter between 1 and -0.4 averages to the level 0.3 (drift 0);
+    # chatter about a ramp from 0 to 0.5 has a moving mean that ramps: at
+    # most the ramp's 0.5 over the largest |w|, 1.5, and at least its
+    # middle 60 % (the ends of the stretch and of the window left out); a
+    # stretch shorter than 2 WINDOW values does not count
+    ones = np.ones(10)
+    level = np.r_[ones, np.tile([1.0, -0.4], 40), -ones]
+    assert tv_levels.level_drift(level) == pytest.approx(0.0, abs=1e-12)
+    ramp = np.r_[ones, np.tile([1.0, -1.0], 40)
+                 + np.repeat(np.linspace(0.0, 0.5, 40), 2), -ones]
+    drift = tv_levels.level_drift(ramp)
+    assert drift > tv_levels.LEVEL_DRIFT
+    assert 0.6 * 0.5 / 1.5 <= drift <= 0.5 / 1.5
+    short = np.r_[ones, np.linspace(-1.0, 1.0, 2 * tv_levels.WINDOW - 1),
+                  -ones]
+    assert tv_levels.level_drift(short) == 0.0
+
+
+def test_first_pass_is_not_tried_on_ramping_arcs(monkeypatch):
+    # the chain: its least variation ramps on the arcs, where the
+    # design chatters about a moving mean: no first pass (it would fail),
+    # the smoothing from the design's vertex as before
+    seen = []
+    first = smoothing._first_pass
+
+    def spy(session, tv, x):
+        out = first(session, tv, x)
+        seen.append((tv_levels.level_drift(x[tv.inputs]), out))
+        return out
+    monkeypatch.setattr(smoothing, '_first_pass', spy)
+    result = design_profile(spec_from_dict(case_data('chain')))
+    assert result.ok and 'least total variation' in \
+        result.extra['smoothing']['message']
+    (drift, (basis, sol)), = seen
+    assert drift > tv_levels.LEVEL_DRIFT
+    assert basis is None and sol is None
+
+
 @pytest.mark.parametrize('method', ['time_optimal', 'robust'])
 def test_first_pass_starts_the_paper_designs(monkeypatch, method):
     # the paper's reach designs at N = 500 with continuous limits (the

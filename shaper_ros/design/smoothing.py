@@ -69,9 +69,10 @@ from .tv_lp import points_in, smoothing_start, tv_lp, warm_options
 F_TOL = 1e-6
 # The first pass (:func:`_first_pass`) gives up after this many pivots per
 # row of the LP: on the paper's reach designs it takes 0.07-0.14 (N = 500
-# to 6000); where levels cannot meet the limits (a damped chain whose least
-# variation ramps on its arcs) it failed after 0.4-1 per row, all of it
-# time lost.  It is tried from this many force values: below, the levels
+# to 6000); where levels cannot meet the limits it failed after 0.4-1 per
+# row, all of it time lost (most such designs chatter about a moving mean
+# and are not tried: tv_levels.level_drift).  It is tried from this many
+# force values: below, the levels
 # of the paper's designs do not meet the limits (N = 100 to 300, the
 # transient of the arcs' entries spans several samples), and the pass
 # cost 3-5 ms of designs of 70-95 ms; above, it saved 11-14 ms at N = 500

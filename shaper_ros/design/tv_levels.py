@@ -13,7 +13,10 @@ differences held at zero (nonrobust N = 2000: 1126 rows and 616 columns of
 2087 and 3499), HiGHS solves that cold, and :meth:`LevelsLP.basis`
 extends its final basis to a vertex of the smoothing LP (the same
 profile, feasible there), where the full LP's primal simplex starts: it
-proves the least variation (or goes on to it) in 50 to 100 pivots.
+proves the least variation (or goes on to it) in 50 to 100 pivots.  Where
+the design's chattering arcs average to a moving mean rather than a level
+(:func:`level_drift`: the least variation ramps there, and levels cannot
+meet the limits), the pass is not tried.
 """
 
 from __future__ import annotations
@@ -30,6 +33,16 @@ from .lp import LinearProgram
 # input limit) are equal.
 RUN = 4
 SAME_TOL = 1e-9
+# The pass is tried where the design's chattering arcs average to levels:
+# the moving mean of WINDOW values over every stretch between runs (of at
+# least 2 WINDOW values, its ends left out) varies by at most LEVEL_DRIFT
+# of the largest force.  Measured on the paper's designs (drift at most
+# 0.002, the pass optimal), the issue's chain (0.10-0.12: the least
+# variation ramps on its arcs, the pass fails) and 12 random chains of 2
+# to 4 masses (the pass optimal up to 0.045, failing from 0.034; it cost
+# up to 15 ms where it failed, 2.7 % of their time in all).
+WINDOW = 8
+LEVEL_DRIFT = 0.03
 
 
 def held_differences(w: np.ndarray) -> np.ndarray:
@@ -66,6 +79,36 @@ def held_differences(w: np.ndarray) -> np.ndarray:
     j = np.arange(k - 1)
     return (piece[j] == piece[j + 1]) & (j >= starts[piece[j]] + 1) \
         & (j + 1 <= ends[piece[j]] - 1)
+
+
+def level_drift(w: np.ndarray) -> float:
+    """
+    Return how far the design's chattering arcs are from levels.
+
+    The largest range of the moving mean of WINDOW values over a stretch
+    between runs of RUN equal values (stretches of 2 WINDOW values or
+    more, WINDOW / 2 left out at each end), over the largest ``|w|``; 0
+    where there is none.
+    """
+    w = np.asarray(w, float)
+    k = w.size
+    if k < 2 * WINDOW:
+        return 0.0
+    same = np.abs(np.diff(w)) <= SAME_TOL
+    first = np.r_[0, np.flatnonzero(~same) + 1]
+    length = np.diff(np.r_[first, k])
+    in_run = np.repeat(length >= RUN, length)
+    edges = np.flatnonzero(np.diff(np.r_[True, in_run, True].astype(int)))
+    drift = 0.0
+    # the stretches: [edges[2i], edges[2i + 1]) are the values off runs
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a < 2 * WINDOW:
+            continue
+        mean = np.convolve(w[a:b], np.full(WINDOW, 1.0 / WINDOW), 'valid')
+        inner = mean[WINDOW // 2:mean.size - WINDOW // 2]
+        if inner.size:
+            drift = max(drift, float(inner.max() - inner.min()))
+    return drift / max(float(np.abs(w).max()), 1e-300)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,10 +189,11 @@ def levels_lp(lp: LinearProgram, inputs: slice,
     The levels are those :func:`held_differences` finds in the design's
     force values ``w`` (columns ``inputs``; ``lp`` has the blocks
     ``tv_up``, ``tv_down`` and the rows ``tv``).  None where it holds no
-    difference.
+    difference, or where the design's chattering arcs do not average to
+    levels (:func:`level_drift` above LEVEL_DRIFT).
     """
     held = held_differences(w)
-    if not held.any():
+    if not held.any() or level_drift(w) > LEVEL_DRIFT:
         return None
     nr, nv = lp.shape
     k = inputs.stop - inputs.start
@@ -186,4 +230,5 @@ def levels_lp(lp: LinearProgram, inputs: slice,
                     tv_rows=tv_rows, shape=(nr, nv))
 
 
-__all__ = ['LevelsLP', 'RUN', 'SAME_TOL', 'held_differences', 'levels_lp']
+__all__ = ['LEVEL_DRIFT', 'LevelsLP', 'RUN', 'SAME_TOL', 'WINDOW',
+           'held_differences', 'level_drift', 'levels_lp']
