@@ -177,6 +177,12 @@ def maneuver(probe, spec, profile, values):
                     for _, _, info in forces])[sent > t_reset]
     # the probe saw every force the shaper sent (else no replay)
     assert np.all(np.diff(seq) == 1), 'force messages lost by the probe'
+    # the start stamp is the first force's: before it, only the idle
+    # stream's zeros (a stamp read late, under load, once put the first
+    # force 1.4 ms before it)
+    early = [m.data for m, src in zip((f[1] for f in forces), sent)
+             if t_reset < src < t_start]
+    assert not any(early), f'forces sent before the start stamp: {early}'
     A, B = two_mass(k=values['k1'])
     replay = replay_errors(A, B, forces, stamps, pos, vel, t_reset)
     events = [decode_json(m) for _, m, _ in probe.since('/shaper/events',
