@@ -21,7 +21,7 @@ import time
 import pytest
 
 from shaper_ros.nodes.force_stream import (
-    DeliveryStats, ForceStream, ManeuverClock)
+    clock_offset, DeliveryStats, ForceStream, ManeuverClock, OFFSET_READ)
 
 
 def exact_ticks(ts: Fraction, n: int, period: Fraction) -> list[Fraction]:
@@ -193,3 +193,20 @@ def test_failing_ticks_are_reported_once_per_interval():
     now(RuntimeError('a'))
     now(RuntimeError('b'))
     assert [str(e) for e in seen] == ['first', 'a', 'b']
+
+
+def test_clock_offset_keeps_the_pair_read_together():
+    # a clock 100 s ahead of the monotonic one whose first two reads are
+    # slow (another thread ran: 5 ms between the monotonic reads, which
+    # would put the offset 2.5 ms off): the offset comes from a later,
+    # tight pair, within half its width
+    calls = []
+
+    def clock():
+        calls.append(1)
+        if len(calls) <= 2:
+            time.sleep(0.005)
+        return time.monotonic() + 100.0
+    offset = clock_offset(clock)
+    assert len(calls) >= 3
+    assert offset == pytest.approx(100.0, abs=1e-3)

@@ -44,6 +44,34 @@ STALL = 0.005
 SWITCH_INTERVAL = 2e-4
 
 
+#: Longest gap (s) between the two monotonic reads around a clock read of
+#: :func:`clock_offset`.
+OFFSET_READ = 2e-4
+
+
+def clock_offset(now: Callable[[], float], tries: int = 5) -> float:
+    """
+    Return the clock ``now()`` (s) less the monotonic clock, read together.
+
+    ``now`` is read between two monotonic reads, again where another
+    thread ran in between (the reads more than OFFSET_READ apart), and the
+    tightest pair is kept.  The shaper stamps a maneuver's start (a
+    monotonic deadline) on its node clock with it, read before the stream
+    thread wakes: read after the stream had sent the first force, under
+    load, the stamp came 1.4 ms late, after that force.
+    """
+    best = None
+    for _ in range(max(1, tries)):
+        before = time.monotonic()
+        value = now()
+        after = time.monotonic()
+        if best is None or after - before < best[0]:
+            best = (after - before, value - 0.5 * (before + after))
+        if after - before <= OFFSET_READ:
+            break
+    return best[1]
+
+
 @dataclass(frozen=True)
 class ManeuverClock:
     """

@@ -49,7 +49,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from . import parameters
-from .force_stream import DeliveryStats, ForceStream
+from .force_stream import clock_offset, DeliveryStats, ForceStream
 from .parameters import parameter_for_key, ParamInfo, spec_data, SPEC_PARAMETERS
 from .runtime import spin
 from .value_checks import check_value
@@ -77,8 +77,6 @@ NODE_PARAMETERS = (
               read_only=True),
 )
 SPEC_NAMES = tuple(p.name for p in SPEC_PARAMETERS)
-# Longest gap (s) between the two clock reads of a maneuver's start stamp.
-OFFSET_READ = 2e-4
 
 
 class ShaperNode(Node):
@@ -227,27 +225,6 @@ class ShaperNode(Node):
             self._event('complete', delivery=stats.to_dict())
             self._install_pending()
         self.get_logger().info(f'maneuver {maneuver} complete: {stats}')
-
-    def _clock_offset(self) -> float:
-        """
-        Return the node clock's time less the monotonic clock's (s).
-
-        The two are read back to back, again where another thread ran in
-        between (reads more than OFFSET_READ apart): read after the stream
-        thread had sent a maneuver's first force, under load, the start
-        stamp came 1.4 ms late, that force before it, and the demo's
-        analysis of the forces as sent 0.5 % off the measured peak.
-        """
-        best = None
-        for _ in range(5):
-            before = time.monotonic()
-            now = self.get_clock().now().nanoseconds * 1e-9
-            after = time.monotonic()
-            if best is None or after - before < best[0]:
-                best = (after - before, now - 0.5 * (before + after))
-            if after - before <= OFFSET_READ:
-                break
-        return best[1]
 
     def _event(self, kind: str, **extra) -> None:
         data = {'event': kind, 'maneuver': self._maneuver,
@@ -435,7 +412,8 @@ class ShaperNode(Node):
             # stamped with the maneuver's start (its first force's
             # deadline, a moment ahead), on the node's clock: the clocks
             # are read before the stream thread wakes to send that force
-            offset = self._clock_offset()
+            offset = clock_offset(
+                lambda: self.get_clock().now().nanoseconds * 1e-9)
             start = self._stream.begin(self._values,
                                        self._profile.sample_time,
                                        self._maneuver)
