@@ -21,7 +21,7 @@ import time
 import pytest
 
 from shaper_ros.nodes.force_stream import (
-    clock_offset, DeliveryStats, ForceStream, ManeuverClock, OFFSET_READ)
+    clock_offset, DeliveryStats, ForceStream, ManeuverClock)
 
 
 def exact_ticks(ts: Fraction, n: int, period: Fraction) -> list[Fraction]:
