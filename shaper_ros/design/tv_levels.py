@@ -39,10 +39,18 @@ SAME_TOL = 1e-9
 # of the largest force.  Measured on the paper's designs (drift at most
 # 0.002, the pass optimal), the issue's chain (0.10-0.12: the least
 # variation ramps on its arcs, the pass fails) and 12 random chains of 2
-# to 4 masses (the pass optimal up to 0.045, failing from 0.034; it cost
-# up to 15 ms where it failed, 2.7 % of their time in all).
+# to 4 masses (the pass optimal up to 0.045, failing from 0.034, where it
+# cost up to 15 ms; with this check the pass costs them 1.2 % in all).
 WINDOW = 8
 LEVEL_DRIFT = 0.03
+
+
+def _runs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (equal neighbours (K - 1,), in a run of RUN or more (K,))."""
+    same = np.abs(np.diff(w)) <= SAME_TOL
+    first = np.r_[0, np.flatnonzero(~same) + 1]
+    length = np.diff(np.r_[first, w.size])
+    return same, np.repeat(length >= RUN, length)
 
 
 def held_differences(w: np.ndarray) -> np.ndarray:
@@ -65,11 +73,7 @@ def held_differences(w: np.ndarray) -> np.ndarray:
     k = w.size
     if k < 3:
         return np.zeros(max(k - 1, 0), bool)
-    same = np.abs(np.diff(w)) <= SAME_TOL
-    # runs of equal values: their first samples and lengths
-    first = np.r_[0, np.flatnonzero(~same) + 1]
-    length = np.diff(np.r_[first, k])
-    in_run = np.repeat(length >= RUN, length)
+    same, in_run = _runs(w)
     # a piece starts where a long run starts, or where a run ends
     new = np.r_[True, (in_run[1:] != in_run[:-1])
                 | (in_run[1:] & ~same)]
@@ -91,13 +95,9 @@ def level_drift(w: np.ndarray) -> float:
     where there is none.
     """
     w = np.asarray(w, float)
-    k = w.size
-    if k < 2 * WINDOW:
+    if w.size < 2 * WINDOW:
         return 0.0
-    same = np.abs(np.diff(w)) <= SAME_TOL
-    first = np.r_[0, np.flatnonzero(~same) + 1]
-    length = np.diff(np.r_[first, k])
-    in_run = np.repeat(length >= RUN, length)
+    _, in_run = _runs(w)
     edges = np.flatnonzero(np.diff(np.r_[True, in_run, True].astype(int)))
     drift = 0.0
     # the stretches: [edges[2i], edges[2i + 1]) are the values off runs
