@@ -1,6 +1,8 @@
 """
 Child processes: nodes and tools started by the demo, benchmarks and tests.
 
+And what ``/proc`` tells of a process: its resident memory, its children.
+
 No rclpy here: a child inherits this process's environment, hence its
 ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE``.
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -124,3 +127,31 @@ def stop_process(proc: subprocess.Popen | None, sig: int = signal.SIGINT,
         except subprocess.TimeoutExpired:
             proc.kill()
     return proc.wait(timeout=10.0)
+
+
+def rss_mb(pid: int | None) -> float | None:
+    """Return a process's resident set size (MB, 10^6 B), None if gone."""
+    if pid is None:
+        return None
+    try:
+        text = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return None
+    match = re.search(r'^VmRSS:\s+(\d+)\s+kB', text, re.M)
+    return int(match.group(1)) * 1024 / 1e6 if match else None
+
+
+def child_pids(pid: int) -> list[int]:
+    """Return the live children of ``pid``."""
+    out = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = Path(f'/proc/{entry}/stat').read_text() \
+                .rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != 'Z':
+            out.append(int(entry))
+    return out

@@ -50,7 +50,11 @@ def test_a_short_soak_runs_and_counts(ros, capsys):
     assert 1000 <= forces['sent'] <= 2 * 200 * forces['window_s']
     assert forces['dropped_probe'] == 0 and forces['dropped_recorder'] == 0
     assert forces['dropped_simulator'] == 0
-    assert abs(forces['integrated'] - forces['sent']) <= 20
+    # the simulator counts from reset to reset, and the resets' calls take
+    # a while on a busy machine (a loaded CI run: 65 more than the window)
+    assert forces['sent'] <= forces['sent_around_resets']
+    assert forces['sent'] - 20 <= forces['integrated'] \
+        <= forces['sent_around_resets'] + 20
     redesigns = out['redesigns']
     assert redesigns['failed'] == 0
     assert len(redesigns['seconds']) == redesigns['done'] >= 1

@@ -24,7 +24,6 @@ from builders import two_mass, zoh
 import numpy as np
 import pytest
 from ros_helpers import matched_publisher, Probe, shaper, simulator, wait_designed, wait_for
-from shaper_ros.bench.soak_bench import child_pids
 from shaper_ros.client import spinning
 from shaper_ros.design.discrete import Propagator
 from shaper_ros.design.errors import SpecError
@@ -32,6 +31,7 @@ from shaper_ros.nodes import plant_simulator
 from shaper_ros.nodes.force_input import (ForceIntegrator, MAX_STATE,
                                           SequenceGaps)
 from shaper_ros.nodes.worker import make_pool, run_design, WorkerDied
+from shaper_ros.processes import child_pids
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 

@@ -20,8 +20,10 @@ the simulator's sequence gaps; the period error of ``force`` at p50, p99
 and max from send and receive stamps; the redesigns (done, failed, their
 durations); the bag's size.  The drops are exact (sequence numbers for the
 probe and the simulator, send stamps for the recorder); the integrated
-count runs from one ``~/reset`` to the other and so differs from the
-window's by the few messages in flight at its edges.
+count runs from one ``~/reset`` to the other: it lies between the forces
+sent in the window and those sent from the first reset's call to the last
+one's answer (service calls take long on a busy machine), up to the few
+messages in flight at the resets.
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ import time
 import numpy as np
 
 from ..cli.output import dump_json, fail, guarded, number_in, Progress
-from ..processes import private_domain, start_node, stop_process
+from ..processes import (child_pids, private_domain, rss_mb, start_node,
+                         stop_process)
 
 SHAPER_MODULE = 'shaper_ros.nodes.shaper_node'
 SIMULATOR_MODULE = 'shaper_ros.nodes.plant_simulator'
@@ -79,36 +82,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--quiet', action='store_true',
                    help='no progress lines on stderr')
     return p
-
-
-# -------------------------------------------------------------- /proc
-
-def rss_mb(pid: int | None) -> float | None:
-    """Return a process's resident set size (MB, 10^6 B), None if gone."""
-    if pid is None:
-        return None
-    try:
-        text = Path(f'/proc/{pid}/status').read_text()
-    except OSError:
-        return None
-    match = re.search(r'^VmRSS:\s+(\d+)\s+kB', text, re.M)
-    return int(match.group(1)) * 1024 / 1e6 if match else None
-
-
-def child_pids(pid: int) -> list[int]:
-    """Return the live children of ``pid``."""
-    out = []
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            fields = Path(f'/proc/{entry}/stat').read_text() \
-                .rsplit(')', 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid and fields[0] != 'Z':
-            out.append(int(entry))
-    return out
 
 
 def slope_mb_per_hour(samples: list[tuple[float, float]]) -> float | None:
@@ -278,6 +251,7 @@ def run(args, say, folder: Path) -> dict:
             # the schedule starts after the start-up design: a redesign
             # asked for while it runs is refused, which is not a failure
             wait_for(_designed(node), 300, what='the start-up design')
+            r0_ns = time.time_ns()
             services.call('reset')
             t0_ns, t0 = time.time_ns(), time.monotonic()
             samples: dict[str, list] = {k: [] for k in
@@ -327,10 +301,12 @@ def run(args, say, folder: Path) -> dict:
                 time.sleep(0.05)
             t1_ns = time.time_ns()
             sim = _reset_count(services.call('reset').message)
+            r1_ns = time.time_ns()
             time.sleep(1.0)                 # the last forces reach the probe
             probe.drain()
             probe.stop()
             window = probe.window(t0_ns, t1_ns)
+            around = probe.window(r0_ns, r1_ns)['sequence']
         say('stopping the nodes (SIGINT); the recorder finalizes the bag')
         codes = {name: stop_process(procs[name], signal.SIGINT, 30.0)
                  for name in ('shaper', 'simulator', 'recorder')}
@@ -368,6 +344,10 @@ def run(args, say, folder: Path) -> dict:
         'forces': {'window_s': (t1_ns - t0_ns) / _NS,
                    'sent': sent, 'taken_by_probe': taken,
                    'integrated': sim['integrated'], 'recorded': recorded,
+                   # sent from the first reset's call to the last's answer:
+                   # the integrated count lies between 'sent' and this, up
+                   # to the messages in flight at the resets
+                   'sent_around_resets': int(around.size),
                    'rejected': sim['rejected'],
                    'simulator_sequence_gaps': sim['gaps'],
                    # exact: sequence numbers (probe, simulator) and send
