@@ -422,6 +422,30 @@ def test_basis_with_rows_starts_the_larger_lp():
     assert warm.objective == pytest.approx(-1.5, abs=1e-9)
 
 
+def test_basis_with_a_basic_too_many_is_still_a_warm_start():
+    # highs_basis passes a basis as one basic variable per row; one that
+    # is not (three basic for two rows, by hand) is rejected as such and
+    # taken as alien: still a warm start, to the optimum -2 (by hand)
+    import highspy
+    import scipy.sparse as sp
+    from shaper_ros.design import lp as lp_module
+    from shaper_ros.design.lp import LinearProgram, solve_lp, SolverOptions
+    from shaper_ros.design.session import highs_basis
+    S = highspy.HighsBasisStatus
+    box = LinearProgram(
+        cost=np.array([-1.0, -1.0]), matrix=sp.csc_matrix(np.eye(2)),
+        row_lower=np.full(2, -9.0), row_upper=np.full(2, 9.0),
+        col_lower=np.zeros(2), col_upper=np.ones(2), columns={}, rows={})
+    basis = highs_basis([S.kBasic, S.kLower], [S.kBasic, S.kBasic])
+    h = lp_module._highs_for(box, 'simplex', SolverOptions())
+    assert h.setBasis(basis) != highspy.HighsStatus.kOk
+    warm = solve_lp(box, SolverOptions(algorithm='simplex'),
+                    warm_basis=basis)
+    assert warm.ok and warm.algorithm == 'warm', warm.message
+    assert warm.objective == pytest.approx(-2.0, abs=1e-12)
+    assert basis.alien is False
+
+
 @pytest.mark.parametrize('kind', ['reach', 'minimax'])
 def test_lp_rebuilt_from_points_has_the_sessions_rows(kind):
     # the next trial of a search rebuilds its LP from the points the lazy

@@ -387,6 +387,20 @@ def run_highs(h, lp) -> tuple[str, Any, int]:
     return h.modelStatusToString(status), None, iterations
 
 
+def _set_basis(h, basis) -> bool:
+    """Set ``basis``; one rejected as given is tried again as alien."""
+    import highspy
+    if h.setBasis(basis) == highspy.HighsStatus.kOk:
+        return True
+    if basis.alien:
+        return False
+    basis.alien = True
+    try:
+        return h.setBasis(basis) == highspy.HighsStatus.kOk
+    finally:
+        basis.alien = False
+
+
 def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
              warm_basis: Any = None, confirm: bool = True,
              keep: list | None = None,
@@ -434,10 +448,9 @@ def solve_lp(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         h = _highs_for(lp, 'simplex' if attempt == 'warm' else attempt,
                        options)
         if attempt == 'warm':
-            import highspy
             for key, value in options.warm_options:
                 h.setOptionValue(key, value)
-            if h.setBasis(warm_basis) != highspy.HighsStatus.kOk:
+            if not _set_basis(h, warm_basis):
                 notes.append('warm basis rejected')
                 continue
         verdict, detail, its = run_highs(h, lp)

@@ -147,6 +147,23 @@ class LPSession:
                        seconds=time.perf_counter() - t0)
 
 
+def highs_basis(col_status: list, row_status: list) -> Any:
+    """
+    Return the HiGHS basis of these statuses, built to be a vertex.
+
+    It is passed as one basic variable per row (not alien): HiGHS takes
+    it as it is, where it factors an alien basis to check it and again to
+    solve (0.55 of 0.8 ms on a 756-row reach LP that needs no pivot).
+    One that is not is checked as alien (:func:`~.lp.solve_lp`).
+    """
+    import highspy
+    out = highspy.HighsBasis()
+    out.col_status, out.row_status = col_status, row_status
+    out.valid = True
+    out.alien = False
+    return out
+
+
 def basis_with_rows(basis: Any, at: int, count: int) -> Any:
     """
     Return a HiGHS basis with ``count`` basic rows inserted at row ``at``.
@@ -155,13 +172,9 @@ def basis_with_rows(basis: Any, at: int, count: int) -> Any:
     vertex of the larger LP, so a dual simplex starts there.
     """
     import highspy
-    out = highspy.HighsBasis()
     rows = list(basis.row_status)
-    out.col_status = list(basis.col_status)
-    out.row_status = rows[:at] + [highspy.HighsBasisStatus.kBasic] * count \
-        + rows[at:]
-    out.valid = True
-    return out
+    return highs_basis(list(basis.col_status), rows[:at] + [
+        highspy.HighsBasisStatus.kBasic] * count + rows[at:])
 
 
-__all__ = ['LPSession', 'basis_with_rows']
+__all__ = ['LPSession', 'highs_basis', 'basis_with_rows']

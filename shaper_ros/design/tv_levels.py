@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .lp import LinearProgram
+from .session import highs_basis
 
 # This many equal force values in a row of the design's answer make a run
 # (a bang arc); values this close (units of the scaled force, one at the
@@ -175,10 +176,7 @@ class LevelsLP:
         for j in self.held.tolist():
             row[start + j] = S.kLower if levels[self.level[j]] == S.kBasic \
                 else S.kBasic
-        out = highspy.HighsBasis()
-        out.col_status, out.row_status = col, row
-        out.valid = True
-        return out
+        return highs_basis(col, row)
 
 
 def levels_lp(lp: LinearProgram, inputs: slice,

@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from .formulation import DesignLP
 from .lazy import PointSet
 from .lp import INF, LinearProgram
+from .session import highs_basis
 from .spec import DesignSpec
 
 # Point rows the design's basis does not know start in the smoothing LP
@@ -283,13 +284,11 @@ def _warm_basis(design, dlp: DesignLP, keep: np.ndarray, added, statuses):
         return None
     w = x[dlp.inputs]
     up = np.diff(w) >= 0
-    new = highspy.HighsBasis()
-    new.col_status = cols + [S.kBasic if u else S.kLower for u in up] \
-        + [S.kLower if u else S.kBasic for u in up]
-    new.row_status = [s for s, k in zip(rows[:nr], keep) if k] \
-        + [S.kLower] * m + [S.kBasic if s is None else s for s in added]
-    new.valid = True
-    return new
+    return highs_basis(
+        cols + [S.kBasic if u else S.kLower for u in up]
+        + [S.kLower if u else S.kBasic for u in up],
+        [s for s, k in zip(rows[:nr], keep) if k] + [S.kLower] * m
+        + [S.kBasic if s is None else s for s in added])
 
 
 def warm_options(dlp: DesignLP) -> tuple:
