@@ -267,6 +267,27 @@ def test_continuous_design_holds_the_limit_at_every_time(input_limit,
     assert r.to_dict()['final_time_samples'] <= r.final_time * (1 + 4e-5)
 
 
+@pytest.mark.parametrize('input_limit', [1.0, 1.0e4])
+def test_sample_only_final_time_is_the_samples_designs(input_limit,
+                                                       strong_force):
+    # the figure reported beside the continuous design is the samples
+    # convention's own final time (its design, run alone), to the
+    # search's tolerance: where the continuous limits cost less than the
+    # tolerance (the benchmark) and where they cost much more (the strong
+    # force)
+    if input_limit > 1:
+        r, alone = strong_force['continuous'], strong_force['samples']
+    else:
+        r, alone = (design_profile(_benchmark(lim))
+                    for lim in ('continuous', 'samples'))
+    assert r.ok and alone.ok
+    reported = r.to_dict()['final_time_samples']
+    assert reported == pytest.approx(alone.final_time,
+                                     rel=r.spec.design.time_tolerance)
+    if input_limit > 1:
+        assert r.final_time > reported * (1 + 10 * r.spec.design.time_tolerance)
+
+
 def test_three_mass_damped_holds_both_limits(three_mass_data,
                                              three_mass_time_optimal):
     r = three_mass_time_optimal

@@ -148,6 +148,63 @@ def test_predict_is_as_close_as_a_pinned_root_off_a_power_law():
     assert plain.root is None and plain.hi.s - plain.lo.s <= tol
 
 
+@pytest.mark.parametrize('gamma_of', [
+    lambda t: power_gamma(t, 2.0), lambda t: power_gamma(t, 0.7),
+    saturating_gamma])
+@pytest.mark.parametrize('offset_in_tol', [-2.0, 0.0, 5.0, 40.0])
+def test_low_end_stops_below_the_root(gamma_of, offset_in_tol):
+    # only lo is wanted (the continuous-time search follows, its feasible
+    # trials feasible here too): lo within tol of the root, which the
+    # estimate puts at most tol/2 above lo (within tol/3 of the root);
+    # no more evaluations than the pinned bracket from the same start
+    tol = 2e-5
+    t_star = 6.6
+    calls, plain = [], []
+    gamma = gamma_of(t_star)
+
+    def counted(into):
+        return lambda tf: (into.append(tf), gamma(tf))[1]
+    s0 = math.log(t_star) + offset_in_tol * tol
+    result = bracket(counted(calls), s0, 2.0, tol, straddle=True,
+                     low_end=True)
+    pinned = bracket(counted(plain), s0, 2.0, tol, straddle=True)
+    assert_certified(pinned, gamma, tol)
+    lo = result.lo
+    assert lo is not None and result.hi is not None
+    assert gamma(math.exp(lo.s))[0] < 1.0 <= gamma(math.exp(result.hi.s))[0]
+    assert 0.0 < math.log(t_star) - lo.s <= tol
+    if result.hi.s - lo.s > tol:
+        assert result.root <= lo.s + tol / 2
+        assert abs(result.root - math.log(t_star)) <= tol / 3
+    assert len(calls) <= len(plain)
+    if offset_in_tol >= 5:
+        # the prediction well above the root: the trial that would pin the
+        # feasible end is saved
+        assert len(calls) < len(plain)
+
+
+@pytest.mark.parametrize('p', [0.7, 2.0])
+def test_bracket_goes_on_from_known_points(p):
+    # ends evaluated already (the top level stopped at its lo): the search
+    # closes from them, trying none of them again; on a power law the
+    # estimate is exact and one trial just above the root closes it
+    tol = 2e-5
+    t_star = 6.6
+    calls = []
+    gamma = power_gamma(t_star, p, calls)
+
+    def known(s):
+        value = gamma(math.exp(s))[0]
+        return TrialPoint(s, math.log(value), value, None)
+    s_star = math.log(t_star)
+    ends = [known(s_star - 0.3 * tol), known(s_star + 20 * tol)]
+    calls.clear()
+    result = bracket(gamma, s_star + 100.0, 2.0, tol, known=ends)
+    assert len(calls) == 1 and calls[0] > t_star
+    assert_certified(result, gamma, tol)
+    assert result.lo.s == ends[0].s
+
+
 def test_bracket_reports_failure():
     def gamma(tf):
         return float('nan'), tf < 2.0, 'solver trouble'

@@ -211,7 +211,8 @@ def next_trial(lo: TrialPoint | None, hi: TrialPoint | None, slope: float,
 
 def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
             max_evals: int = 60, straddle: bool = False,
-            predict: bool = False) -> Bracket:
+            predict: bool = False, low_end: bool = False,
+            known: Sequence[TrialPoint] = ()) -> Bracket:
     """
     Find lo (gamma < 1) and hi (gamma >= 1) with hi.s - lo.s <= tol.
 
@@ -242,19 +243,34 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
         stop, with both ends known, at a point whose ``|g| / slope`` is at
         most ``max(tol / 3, PREDICT_REACH)``, however wide the bracket,
         with the estimated root in ``root``.
+    low_end : bool, optional
+        Only ``lo`` is wanted within ``tol`` of the root (a stricter
+        search follows, whose feasible trials are feasible here too):
+        stop, with both ends known, where the estimated root (in
+        ``root``) is at most ``tol / 2`` above ``lo``.
+    known : sequence of TrialPoint, optional
+        Points of this gamma evaluated already: with both ends among them
+        the search goes on from their bracket (``s0`` unused).
 
     Returns
     -------
     Bracket
         ``lo`` or ``hi`` is None when gamma did not cross 1 within
         ``max_evals`` evaluations; the width exceeds ``tol`` only when
-        ``max_evals`` ran out or with ``predict``.
+        ``max_evals`` ran out, with ``predict`` or with ``low_end``.
 
     """
-    lo = hi = None
-    s = s0 + tol / 3 if straddle else s0
+    lo = min((p for p in known if p.g < 0), key=lambda p: -p.s,
+             default=None)
+    hi = min((p for p in known if p.g >= 0), key=lambda p: p.s,
+             default=None)
+    tried: list[TrialPoint] = list(known)
+    if lo is not None and hi is not None:
+        s = next_trial(lo, hi, slope, tol, False, tried)
+        straddle = False
+    else:
+        s = s0 + tol / 3 if straddle else s0
     widths: list[float] = []
-    tried: list[TrialPoint] = []
     for count in range(max_evals):
         value, ok, payload = gamma(math.exp(s))
         if not ok:
@@ -290,12 +306,22 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
             # a point this close to the root pins it for a prediction
             return Bracket(lo, hi, slope, None,
                            root_estimate(lo, hi, tried))
+        if low_end and lo is not None and hi is not None:
+            est = root_estimate(lo, hi, tried)
+            if est <= lo.s + tol / 2:
+                return Bracket(lo, hi, slope, None, est)
         if straddle and count == 0 and hi is not None and \
                 hi.s - hi.g / slope >= s0 - tol / 3:
             # the slope puts the root inside the straddle: its other side
             s = s0 - tol / 3
             continue
         s = next_trial(lo, hi, slope, tol, stalled, tried)
+        if low_end and lo is not None and hi is not None and not stalled:
+            # aim just below the root: the trial that ends the search
+            width = hi.s - lo.s
+            margin = min(0.05 * width, tol / 3)
+            s = min(max(root_estimate(lo, hi, tried) - tol / 3,
+                        lo.s + margin), hi.s - margin)
         # give up 12 (a factor e^12 in tf) from the start: upward while
         # every trial was infeasible, downward while every one was feasible
         if (hi is None and s > s0 + GIVE_UP) or \

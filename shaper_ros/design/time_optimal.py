@@ -192,6 +192,10 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
     s_pred, slope = math.log(guess * _FIRST_FACTOR), _FIRST_SLOPE
     roots: list[tuple[int, float]] = []
     lo = hi = reach = None
+    uniform = steps.size == intervals
+    # the continuous-time search's feasible trials are feasible at the
+    # samples too: where it follows, the top level needs only its lo
+    low_end = continuous and uniform and not ladder_only
     for n in levels:
         say(f'final-time search at N = {n}' + (
             f' (sensitivity to {", ".join(sens)})' if sens else ''))
@@ -203,7 +207,8 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         lo, hi, slope, failure, root = bracket(
             lambda tf: reach(Grid.uniform(tf, n)),
             predict_root(roots, n, s_pred), slope, tol,
-            straddle=bool(roots), predict=n != levels[-1])
+            straddle=bool(roots), predict=n != levels[-1],
+            low_end=low_end and n == levels[-1])
         if failure is not None:
             return _failed(spec, failure, log, n)
         if lo is None or hi is None:
@@ -219,7 +224,6 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         + (f' ({steps.size} force values)' if steps.size < intervals
            else ''))
     points = PointSet()
-    uniform = steps.size == intervals
     basis = reach.basis
     if uniform and basis is not None:
         # the sample-only answer at the bracket's feasible end (nearly the
@@ -247,7 +251,8 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         first = TrialPoint(s1, math.log(max(value, 1e-300)), value, payload)
         if value >= 1.0:
             found.update(hi=first, points=points,
-                         levels=levels + [intervals])
+                         levels=levels + [intervals],
+                         samples=min(found['samples'], math.exp(s1)))
             return found
         start = s1 + tol / 3
     else:
@@ -260,6 +265,17 @@ def _search(spec: DesignSpec, sens, intervals: int, log: SolveLog,
         return _search_failed(spec, c_hi, log, intervals)
     if uniform and (c_lo is None or c_lo.s < first.s):
         c_lo = first
+    if hi.s - lo.s > tol:
+        # the top level stopped at its lo (low_end), and the continuous
+        # limits cost more than the tolerance: the sample-only root (for
+        # the report) is pinned now
+        s_lo, s_hi, _, failure, _ = bracket(
+            lambda tf: reach(Grid.uniform(tf, top)), roots[-1][1],
+            found['slope'], tol, known=(lo, hi))
+        if failure is not None:
+            return _failed(spec, failure, log, top)
+        if s_hi is not None:
+            found['samples'] = math.exp(s_hi.s)
     found.update(lo=c_lo, hi=c_hi, slope=slope, points=points,
                  levels=levels + [intervals])
     return found
