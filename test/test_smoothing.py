@@ -27,7 +27,7 @@ import scipy.sparse as sp
 
 from shaper_ros import paper
 from shaper_ros.design import design_profile, smoothing, spec_from_dict
-from shaper_ros.design import tv_levels
+from shaper_ros.design import minimax, time_optimal, tv_levels
 from shaper_ros.design import tv_lp as smoothing_lp
 
 N_PAPER = 200              # the paper's plant at N = 200 keeps the LPs small
@@ -387,6 +387,32 @@ def test_profile_failing_the_certificate_is_not_delivered(monkeypatch):
     assert 'smoothing not delivered' in result.message
     report = result.to_dict()
     assert report['total_variation'] == report['total_variation_lp']
+
+
+@pytest.mark.parametrize('name, module, check', [
+    ('nonrobust_continuous', time_optimal, 'certify_limits'),
+    ('robust', time_optimal, 'verify_reach'),
+    ('minimax', minimax, 'verify_minimax')])
+def test_lp_profile_is_checked_where_it_is_delivered(monkeypatch, name,
+                                                     module, check):
+    # the LP's own profile fails its check (injected): where the smoothed
+    # profile (checked by the smoothing) is delivered, that does not
+    # matter; where the LP's profile is delivered, the design is not
+    # optimal and delivers nothing
+    def refuse(what):
+        return lambda *args: {'error': 'injected'} \
+            if what == 'verify_reach' else 'injected'
+    monkeypatch.setattr(module, check, refuse(check))
+    smoothed = design_profile(spec_from_dict(case_data(name)))
+    assert smoothed.ok, smoothed.message
+    assert smoothed.profile is not smoothed.raw_profile
+    plain = design_profile(spec_from_dict(case_data(name, smoothing='none')))
+    assert plain.status == 'numerical_error' and plain.profile is None
+    assert 'failed verification: injected' in plain.message
+    own = 'verify_minimax' if name == 'minimax' else 'verify_reach'
+    monkeypatch.setattr(smoothing, own, refuse(own))
+    refused = design_profile(spec_from_dict(case_data(name)))
+    assert refused.status == 'numerical_error' and refused.profile is None
 
 
 @pytest.mark.parametrize('mode', ['coast', 'none'])

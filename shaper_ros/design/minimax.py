@@ -123,19 +123,23 @@ def minimax_design(spec: DesignSpec, say: Progress,
     F = float(sol.x[dlp.scalar])
     objective = [c for c in spec.constraints if c.objective]
     raw = Profile(grid.sample_time, dlp.profile_values(sol.x))
-    errors = [verify_minimax(spec, raw, samples, F)]
     levels = {c.name: (-F * c.bound, F * c.bound) for c in objective}
-    if continuous:
-        errors.append(certify_limits(spec, raw, samples, levels))
-    error = '; '.join(e for e in errors if e)
     smoothed = None
-    if not error and smoothing_mode(spec) == 'tv':
+    if smoothing_mode(spec) == 'tv':
         say('least total variation at F')
         smoothed = smooth_minimax(spec, dlp, points, samples, F, raw,
                                   (sol.basis, sol.x, session.added))
-    # the figures of the profile delivered
-    delivered = smoothed.profile if smoothed is not None and \
-        smoothed.profile is not None else raw
+    error = ''
+    if smoothed is not None and smoothed.profile is not None:
+        # verified (and certified) at its level by smooth_minimax; the
+        # LP's profile is not delivered (nor checked)
+        delivered = smoothed.profile
+    else:
+        delivered = raw
+        errors = [verify_minimax(spec, raw, samples, F)]
+        if continuous:
+            errors.append(certify_limits(spec, raw, samples, levels))
+        error = '; '.join(e for e in errors if e)
     evals = tuple(evaluate(spec, delivered, v) for v in samples)
 
     def worst(e: Evaluation) -> float:

@@ -115,6 +115,9 @@ class Smoothed:
         Solves and warm re-solves.
     level : float or None
         Minimax: the F the smoothed profile holds.
+    sensitivity : float or None
+        Robust: the smoothed profile's terminal sensitivity, ``max |p
+        dx/dp (tf)|`` relative to the move length.
 
     """
 
@@ -124,6 +127,7 @@ class Smoothed:
     seconds: float
     lp_solves: int = 0
     level: float | None = None
+    sensitivity: float | None = None
 
 
 def _solve(spec: DesignSpec, dlp: DesignLP, points: PointSet, built: int,
@@ -194,7 +198,8 @@ def _first_pass(session: LPSession, tv: DesignLP, x: np.ndarray):
 
 def _outcome(spec: DesignSpec, raw: Profile, values, ts: float, why: str,
              errors: Sequence[str], t0: float, solves: int,
-             level: float | None = None, note: str = '') -> Smoothed:
+             level: float | None = None, note: str = '',
+             sensitivity: float | None = None) -> Smoothed:
     """Wrap a smoothing run: delivered if it solved, verified and helps."""
     errors = [e for e in errors if e]
     tv_raw = total_variation(raw.values)
@@ -205,7 +210,8 @@ def _outcome(spec: DesignSpec, raw: Profile, values, ts: float, why: str,
             return Smoothed(profile, profile.final_time,
                             f'least total variation {tv:.6g} N (LP '
                             f'{tv_raw:.6g} N){note}',
-                            time.perf_counter() - t0, solves, level)
+                            time.perf_counter() - t0, solves, level,
+                            sensitivity)
         why = f"the smoothed profile varies more ({tv:.6g} N) than the LP's"
     if errors:
         why = 'the smoothed profile failed verification: ' + '; '.join(
@@ -272,14 +278,15 @@ def smooth_reach(spec: DesignSpec, sens: Sequence[str], dlp: DesignLP,
     x, why, solves = _solve(spec, tv, points, built, models,
                             'continuous' if continuous else None, design)
     values = None if x is None else tv.profile_values(x, 1.0 / x[tv.scalar])
-    errors = []
+    errors, check = [], {}
     if values is not None and not why:
         prof = Profile(tv.sample_time, values)
-        errors = [verify_reach(spec, prof, sens)['error']]
+        check = verify_reach(spec, prof, sens)
+        errors = [check['error']]
         if continuous:
             errors.append(certify_limits(spec, prof))
     return _outcome(spec, raw, values, tv.sample_time, why, errors, t0,
-                    solves, note=note)
+                    solves, note=note, sensitivity=check.get('sensitivity'))
 
 
 def smooth_minimax(spec: DesignSpec, dlp: DesignLP, points: PointSet,

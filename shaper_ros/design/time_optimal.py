@@ -346,20 +346,29 @@ def _finish(spec: DesignSpec, sens, found: dict, log: SolveLog,
                    f'{int(dlp.grid.steps.min())}-{int(dlp.grid.steps.max())}'
                    f' samples ({dlp.grid.count} values)' if grouped else '')
                + f' ({len(log)} LP solves on levels {found["levels"]})')
-    check = verify_reach(spec, raw, sens)
-    status = 'optimal'
-    errors = [check['error']]
-    if opts.limits == 'continuous':
-        errors.append(certify_limits(spec, raw))
-    errors = [e for e in errors if e]
-    if errors:
-        status = 'numerical_error'
-        message = 'the LP answer failed verification: ' + '; '.join(errors)
     smoothed = None
-    if status == 'optimal' and smoothing_mode(spec) == 'tv':
+    if smoothing_mode(spec) == 'tv':
         say(f'final time {tf:.6g} s; least total variation')
         smoothed = smooth_reach(spec, sens, dlp, found['points'], raw,
                                 (sol.basis, sol.x, added))
+    status = 'optimal'
+    if smoothed is not None and smoothed.profile is not None and \
+            not opts.smoothing_slack:
+        # delivered at tf, verified (and certified) by smooth_reach: it
+        # proves the bracket's feasible end, and the LP's profile is not
+        # delivered (nor checked)
+        sensitivity = smoothed.sensitivity
+    else:
+        check = verify_reach(spec, raw, sens)
+        sensitivity = check.get('sensitivity')
+        errors = [check['error']]
+        if opts.limits == 'continuous':
+            errors.append(certify_limits(spec, raw))
+        errors = [e for e in errors if e]
+        if errors:
+            status = 'numerical_error'
+            message = 'the LP answer failed verification: ' + \
+                '; '.join(errors)
     say(f'final time {tf:.6g} s; post-processing and evaluation')
     A, B = spec.plant.state_space()
     A, B = sensitivity_system(A, B, [spec.plant.state_space_derivative(p)
@@ -372,7 +381,7 @@ def _finish(spec: DesignSpec, sens, found: dict, log: SolveLog,
              'force_values': dlp.grid.count}
     return finish_design(spec, status, message, raw, tf, log, solve_seconds,
                          dlp, models=[(A, B, x0)], bracket=final_bracket,
-                         terminal_sensitivity=check.get('sensitivity'),
+                         terminal_sensitivity=sensitivity,
                          extra=extra, smoothed=smoothed)
 
 
