@@ -24,10 +24,12 @@ import scipy.linalg
 from shaper_ros import paper
 from shaper_ros.design import (design_profile, lazy, output_bounds,
                                parameter_samples, spec_from_dict)
+from shaper_ros.design import interval_model as interval_model_module
 from shaper_ros.design import time_optimal
 from shaper_ros.design.checks import certify_limits
 from shaper_ros.design.continuous import output_bounds_batch
 from shaper_ros.design.cubic import cubic_extrema
+from shaper_ros.design.interval_model import interval_model
 from shaper_ros.nodes.worker import run_design
 
 REL = 1e-6                 # the certificate's tolerance (of the limit)
@@ -115,6 +117,29 @@ def test_bounds_contain_and_meet_the_exact_extremes(seed, turn):
                                                      abs=1e-8 * scale[i])
         assert ob.lower[:, i].min() == pytest.approx(bottom.min(),
                                                      abs=1e-8 * scale[i])
+
+
+def test_interval_model_is_kept_per_plant_and_outputs(monkeypatch):
+    # one model per (A, B, C), whoever holds the arrays; a changed array is
+    # another plant; the bounds are those of a model made afresh, to the bit
+    A, B = two_mass()
+    rows = DEFLECTION[None, :]
+    first = interval_model(A, B, rows)
+    assert interval_model(A.copy(), B.copy(), rows.copy()) is first
+    stiffer = A.copy()
+    stiffer[2, 0] *= 2.0
+    other = interval_model(stiffer, B, rows)
+    assert other is not first and np.array_equal(other.A, stiffer)
+    stiffer[2, 0] = 0.0                 # the caller's array, not the model's
+    assert other.A[2, 0] != 0.0
+    rng = np.random.default_rng(3)
+    u = random_profile(rng, 60)
+    X = sample_states(A, B, u, 0.1, np.zeros(4))
+    kept = output_bounds(A, B, rows, X, u, 0.1, 1e-9)
+    monkeypatch.setattr(interval_model_module, 'MODELS_KEPT', 0)
+    fresh = output_bounds(A, B, rows, X, u, 0.1, 1e-9)
+    for name in ('upper', 'lower', 'at_upper', 'at_lower'):
+        assert np.array_equal(getattr(kept, name), getattr(fresh, name))
 
 
 @pytest.mark.parametrize('seed', range(2))

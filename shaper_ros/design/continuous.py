@@ -48,23 +48,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
-import math
 
 import numpy as np
-import scipy.linalg
 
 from .cubic import cubic_extrema
-from .discrete import simulate_samples, zoh, zoh_fractions
+from .discrete import simulate_samples, zoh
+from .interval_model import interval_model, IntervalModel as _Model, TERMS
 
-# Taylor terms of y'''' about the midpoint before the norm bound of the
-# tail; deepest splitting; most parts an interval is split into per level;
-# most sub-intervals of the first splitting (of intervals long against the
+# Deepest splitting; most parts an interval is split into per level; most
+# sub-intervals of the first splitting (of intervals long against the
 # dynamics).
-_TERMS = 4
 _DEPTH = 6
 _MAX_SPLIT = 16
 _MAX_POINTS = 2_000_000
-_FACTORIALS = np.array([math.factorial(j) for j in range(_TERMS)], float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +140,7 @@ def output_bounds(A: np.ndarray, B: np.ndarray, rows: np.ndarray,
     if above is not None:
         above = np.broadcast_to(np.asarray(above, float), (p,))
         below = np.broadcast_to(np.asarray(below, float), (p,))
-    model = _Model(A, B, C)
+    model = interval_model(A, B, C)
     first = _first_split(model.norm, h)
     if (first > 1).any():
         return _split(model, X[:-1], u, h, first.astype(int), tol,
@@ -231,102 +227,6 @@ def first_split(A: np.ndarray, B: np.ndarray, length: float,
     model = _Model(np.asarray(A, float), np.asarray(B, float).ravel(),
                    np.zeros((1, np.asarray(A).shape[0])))
     return int(_first_split(model.norm, np.full(count, float(length)))[0])
-
-
-class _Model:
-    """
-    Powers of the augmented matrix and its balancing, computed once.
-
-    A stack of models (``A`` of shape (b, r, r), ``B`` (b, r), ``C`` (b,
-    p, r)) gives the same attributes with the leading axis b;
-    :meth:`select` returns one of them.
-    """
-
-    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
-        batch, r = A.shape[:-2], A.shape[-1]
-        self.A, self.B, self.C = A, B, C
-        Ab = np.zeros(batch + (r + 1, r + 1))
-        Ab[..., :r, :r] = A
-        Ab[..., :r, r] = B
-        scale = np.array([scipy.linalg.matrix_balance(
-            a, permute=False, separate=True)[1][0]
-            for a in Ab.reshape(-1, r + 1, r + 1)]).reshape(batch + (r + 1,))
-        scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
-        self.scale = scale
-        norm = np.linalg.norm(Ab / scale[..., :, None] * scale[..., None, :],
-                              2, axis=(-2, -1))
-        self.norm = float(norm) if not batch else norm
-        cb = np.zeros(C.shape[:-1] + (r + 1,))
-        cb[..., :r] = C
-        # rows cbar Abar^(4 + j), j = 0 .. _TERMS (the last for the tail)
-        powers = []
-        row = cb
-        for _ in range(4):
-            row = row @ Ab
-        for _ in range(_TERMS + 1):
-            powers.append(row)
-            row = row @ Ab
-        self.taylor = np.stack(powers[:_TERMS], axis=-3)   # (J, p, r+1)
-        self.taylor_stack = np.swapaxes(self.taylor.reshape(
-            batch + (-1, r + 1)), -1, -2)                 # (r+1, J p)
-        self.tail = np.linalg.norm(powers[_TERMS] * scale[..., None, :],
-                                   axis=-1)
-        self.cache: dict = {}
-
-    def select(self, i: int) -> '_Model':
-        """Return model i of a stack."""
-        one = object.__new__(_Model)
-        for name in ('A', 'B', 'C', 'scale', 'taylor', 'taylor_stack',
-                     'tail'):
-            setattr(one, name, getattr(self, name)[i])
-        one.norm = float(self.norm[i])
-        one.cache = {}
-        return one
-
-    def half_step(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        key = ('half', h)
-        if key not in self.cache:
-            self.cache[key] = zoh(self.A, self.B, 0.5 * h)
-        return self.cache[key]
-
-    def error_map(self, h: float):
-        """
-        Return Mt, Mz, tail: the error bound of intervals of h from x, u.
-
-        ``[x, u] @ Mt`` are the Taylor terms of :func:`_error_bound`
-        (weighted, times h^4/384), ``[x, u] @ Mz`` the scaled midpoint
-        state ``D^-1 z_m`` but its last entry (``u / scale[-1]``);
-        ``tail`` is the tail's factor of ``||D^-1 z_m||``.
-        """
-        key = ('error', h)
-        if key not in self.cache:
-            G, H = self.half_step(h)
-            half = 0.5 * h
-            r = G.shape[-1]
-            scale = (half ** np.arange(_TERMS) / _FACTORIALS).repeat(
-                self.C.shape[-2]) * (h ** 4 / 384.0)
-            Gt = np.swapaxes(G, -1, -2)
-            ts = self.taylor_stack
-            M = np.concatenate([Gt @ ts[..., :r, :] * scale,
-                                Gt / self.scale[..., None, :r]], axis=-1)
-            v = np.concatenate([((H[..., None, :] @ ts[..., :r, :])[..., 0, :]
-                                 + ts[..., r, :]) * scale,
-                                H / self.scale[..., :r]], axis=-1)
-            tail = (half ** _TERMS / math.factorial(_TERMS)
-                    * np.exp(np.minimum(self.norm * half, 700.0))
-                    * h ** 4 / 384.0)
-            Mv = np.concatenate([M, v[..., None, :]], axis=-2)
-            jp = _TERMS * self.C.shape[-2]
-            self.cache[key] = (np.ascontiguousarray(Mv[..., :jp]),
-                               np.ascontiguousarray(Mv[..., jp:]),
-                               self.tail * np.asarray(tail)[..., None])
-        return self.cache[key]
-
-    def fractions(self, h: float, parts: int):
-        key = ('frac', h, parts)
-        if key not in self.cache:
-            self.cache[key] = zoh_fractions(self.A, self.B, h, parts)
-        return self.cache[key]
 
 
 def _bounds(model: _Model, Xs: np.ndarray, Xe: np.ndarray, u: np.ndarray,
@@ -432,7 +332,7 @@ def _split(model: _Model, Xs: np.ndarray, u: np.ndarray, h: np.ndarray,
 @functools.lru_cache(maxsize=64)
 def _sums(p: int) -> np.ndarray:
     """Return S (J p, p): ``T @ S`` sums the J Taylor terms per output."""
-    return np.tile(np.eye(p), (_TERMS, 1))
+    return np.tile(np.eye(p), (TERMS, 1))
 
 
 def _error_bound(model: _Model, Xs: np.ndarray, u: np.ndarray,
