@@ -112,6 +112,24 @@ def test_zoh_against_quadrature(dt):
     assert H == pytest.approx(H_quad, rel=1e-9, abs=1e-15)
 
 
+def test_zoh_is_kept_read_only_per_plant_and_step():
+    # the same (A, B, dt) gives the same arrays, which no caller can
+    # change; another plant or step is computed afresh
+    A, B = two_mass()
+    G, H = zoh(A, B, 0.05)
+    assert zoh(A.copy(), B.copy(), 0.05)[0] is G
+    assert not G.flags.writeable and not H.flags.writeable
+    with pytest.raises(ValueError, match='read-only'):
+        G[0, 0] = 0.0
+    assert zoh(A, B, 0.06)[0] is not G
+    A2 = A.copy()
+    A2[2, 0] *= 2.0
+    G2, _ = zoh(A2, B, 0.05)
+    assert G2 == pytest.approx(scipy.linalg.expm(A2 * 0.05), rel=1e-12,
+                               abs=1e-14)
+    assert not np.array_equal(G2, G)
+
+
 def test_simulate_matches_own_zoh(nonrobust):
     prof = nonrobust.raw_profile
     tr = simulate(nonrobust.spec.plant, prof, substeps=8, tail=1.0)

@@ -8,10 +8,20 @@ import numpy as np
 import scipy.linalg
 
 
+# Discretizations kept (zoh): a design simulates its answer on the same
+# plants at the same step after every solve of its lazy loop, to verify
+# and certify it and for its figures.
+ZOH_KEPT = 32
+_ZOH: dict = {}
+
+
 def zoh(A: np.ndarray, B: np.ndarray, dt: float
         ) -> tuple[np.ndarray, np.ndarray]:
     """
     Discretize ``xdot = A x + B u`` exactly for an input held over ``dt``.
+
+    The last ``ZOH_KEPT`` results are kept and returned again (read-only)
+    for the same ``A``, ``B`` and ``dt``.
 
     Parameters
     ----------
@@ -30,6 +40,12 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float
         ``int_0^dt expm(A s) ds B``.
 
     """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    key = (A.shape, B.shape, float(dt), A.tobytes(), B.tobytes())
+    kept = _ZOH.get(key)
+    if kept is not None:
+        return kept
     batch, r = A.shape[:-2], A.shape[-1]
     B2 = B.reshape(batch + (r, -1))
     m = B2.shape[-1]
@@ -37,7 +53,14 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float
     block[..., :r, :r] = A
     block[..., :r, r:] = B2
     E = scipy.linalg.expm(block * dt)
-    return E[..., :r, :r], E[..., :r, r:].reshape(B.shape)
+    out = (E[..., :r, :r], E[..., :r, r:].reshape(B.shape))
+    for a in out:
+        a.flags.writeable = False
+    while _ZOH and len(_ZOH) >= ZOH_KEPT:
+        _ZOH.pop(next(iter(_ZOH)))
+    if ZOH_KEPT > 0:
+        _ZOH[key] = out
+    return out
 
 
 def zoh_fractions(A: np.ndarray, B: np.ndarray, dt: float, substeps: int
