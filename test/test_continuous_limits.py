@@ -119,6 +119,21 @@ def test_bounds_contain_and_meet_the_exact_extremes(seed, turn):
                                                      abs=1e-8 * scale[i])
 
 
+def test_seeds_at_the_ends_of_a_run_get_two_more():
+    # unit intervals; points in 2, 4, ..., 10 (one run: every other
+    # interval) and in 15 (a run of its own): the intervals less than
+    # RUN_ENDS = 4 from a run's first or last get points at 1/4 and 3/4
+    # (worked by hand)
+    assert (lazy.RUN_ENDS, lazy.RUN_STEP) == (4, 2)
+    times = np.array([2.5, 4.5, 6.5, 8.5, 10.5, 15.6])
+    out = lazy._run_ends(times, np.arange(21.0))
+    ends = [2, 4, 8, 10, 15]
+    expected = np.sort(np.r_[times, [k + 0.25 for k in ends],
+                             [k + 0.75 for k in ends]])
+    assert out == pytest.approx(expected, abs=1e-12)
+    assert lazy._run_ends(np.zeros(0), np.arange(21.0)).size == 0
+
+
 def test_interval_model_is_kept_per_plant_and_outputs(monkeypatch):
     # one model per (A, B, C), whoever holds the arrays; a changed array is
     # another plant; the bounds are those of a model made afresh, to the bit
