@@ -44,6 +44,24 @@ def test_samples_are_the_papers(minimax1):
     assert got == pytest.approx(SAMPLES.tolist(), abs=1e-12)
 
 
+def test_nominal_figures_are_the_delivered_profiles():
+    # the nominal plant is one of the samples: the smoothed profile's
+    # figures on it are taken once, and are those of the delivered profile
+    # (the test's own dense simulation of the deflection)
+    r = design_profile(paper.benchmark_spec(
+        'minimax', intervals=200, final_time=6.6057, smoothing='tv',
+        **paper.MINIMAX1))
+    assert r.ok and r.profile is not r.raw_profile
+    nominal = r.spec.plant.values()
+    assert any(e.values == nominal and e is r.nominal for e in r.samples)
+    _, X, _ = fine_states(*two_mass(), r.profile.values,
+                          r.profile.sample_time, np.zeros(4), 256)
+    dense = np.abs(X @ DEFLECTION).max()
+    # a bound, within the dense grid's miss of the peak (1e-5 here)
+    assert dense * (1 - 1e-12) <= r.nominal.peaks['deflection'] <= \
+        dense * (1 + 1e-5)
+
+
 @pytest.mark.parametrize('name', ['minimax1', 'minimax2'])
 def test_objective_is_worst_sampled_output(minimax1, minimax2, name):
     r = _minimax(minimax1, minimax2, name)

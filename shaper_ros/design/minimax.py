@@ -175,7 +175,7 @@ def minimax_design(spec: DesignSpec, say: Progress,
                          certify=(samples, levels),
                          extra={'limits': opts.limits,
                                 'force_values': grid.count},
-                         smoothed=smoothed)
+                         smoothed=smoothed, figures=(delivered, evals))
 
 
 def solve_minimax_lp(spec: DesignSpec, dlp: DesignLP, session: LPSession,

@@ -253,6 +253,7 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                   models: Sequence | None = None,
                   certify: tuple | None = None,
                   smoothed: Smoothed | None = None,
+                  figures: tuple | None = None,
                   **fields) -> DesignResult:
     """
     Post-process, evaluate and wrap a designed profile.
@@ -282,6 +283,9 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
     smoothed : Smoothed, optional
         The smoothing stage's outcome (``design.smoothing: tv``): its
         profile, when there is one, is delivered (its final time too).
+    figures : (Profile, sequence of Evaluation), optional
+        A profile's figures the caller took (a minimax design's, on its
+        sampled plants): the nominal plant's among them is not taken again.
     **fields
         Further DesignResult fields.
 
@@ -290,7 +294,15 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
     DesignResult
 
     """
-    raw_nominal = evaluate(spec, raw)
+    nominal_values = spec.plant.values()
+
+    def nominal_of(p: Profile) -> Evaluation:
+        if figures is not None and figures[0] is p:
+            for e in figures[1]:
+                if e.values == nominal_values:
+                    return e
+        return evaluate(spec, p)
+    raw_nominal = nominal_of(raw)
     dech = None
     profile = raw
     mode = smoothing_mode(spec)
@@ -322,7 +334,7 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                                f'; not delivered: {refusal}')
             else:
                 profile = dech.profile
-    nominal = evaluate(spec, profile) if profile is not raw else raw_nominal
+    nominal = nominal_of(profile) if profile is not raw else raw_nominal
     return DesignResult(
         status=status, message=message, method=spec.design.method,
         spec=spec, profile=profile if status == 'optimal' else None,
