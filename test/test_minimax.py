@@ -23,8 +23,8 @@ import pytest
 import scipy.optimize
 
 from shaper_ros import paper
-from shaper_ros.design import (design_profile, minimax_lp, parameter_samples,
-                               spec_from_dict)
+from shaper_ros.design import (design_profile, minimax, minimax_lp,
+                               parameter_samples, spec_from_dict)
 
 SAMPLES = np.linspace(K_LOW, K_HIGH, K_SAMPLES)   # section 6: five samples
 M2 = np.eye(2)
@@ -42,6 +42,37 @@ def _minimax(minimax1, minimax2, name):
 def test_samples_are_the_papers(minimax1):
     got = [v['k1'] for v in parameter_samples(minimax1.spec)]
     assert got == pytest.approx(SAMPLES.tolist(), abs=1e-12)
+
+
+def test_inside_samples_are_the_grids_not_at_the_ends(minimax1):
+    spec = minimax1.spec
+    grid = parameter_samples(spec)
+    assert minimax.inside_samples(spec, grid) == [1, 2, 3]
+    # a sample a caller adds (adaptive: where the range check found worse)
+    # starts with all its rows
+    assert minimax.inside_samples(spec, grid[:2] + [{'k1': 0.93}]) == [1]
+
+
+def test_rows_of_inside_samples_come_back_where_needed(monkeypatch):
+    # k1 in [0.9, 1.1], three samples: the middle one reaches F too (by
+    # the test's dense simulation), on rows the lazy loop added; the same
+    # F as with every sample's rows from the start
+    data = paper.benchmark_data('minimax', intervals=200,
+                                limits='continuous', final_time=6.6057,
+                                smoothing='none', **paper.MINIMAX1)
+    data['uncertainty'] = dict(data['uncertainty'], low=0.9, high=1.1,
+                               samples=3)
+    spec = spec_from_dict(data)
+    deferred = design_profile(spec)
+    assert deferred.ok, deferred.message
+    monkeypatch.setattr(minimax, 'inside_samples', lambda *args: [])
+    every = design_profile(spec)
+    assert deferred.objective == pytest.approx(every.objective, rel=1e-8)
+    A, B = two_mass(k=1.0)
+    _, X, _ = fine_states(A, B, deferred.raw_profile.values,
+                          deferred.raw_profile.sample_time, np.zeros(4), 64)
+    middle = np.abs(X @ DEFLECTION).max() / DELTA
+    assert middle == pytest.approx(deferred.objective, rel=1e-4)
 
 
 def test_nominal_figures_are_the_delivered_profiles():

@@ -43,6 +43,9 @@ class LimitRows:
         relaxation's s), None for plain two-sided rows.
     objective : bool
         A minimax objective: ``|L x| / bound <= F``.
+    stride : int or None
+        Rows at every stride-th breakpoint (and the last) as built; None:
+        the LP's ``stride``.
 
     """
 
@@ -50,6 +53,7 @@ class LimitRows:
     limit: int
     column: int | None = None
     objective: bool = False
+    stride: int | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,7 +197,8 @@ def _add_limits(b: LPBuilder, spec: DesignSpec, dlp_blocks, grid: Grid,
         block = dlp_blocks[lim.block]
         limit = spec.constraints[lim.limit]
         c = block.model.output_row(limit.row, limit.bound)
-        count, i, j, v = sample_terms(block, c, grid, w, stride)
+        count, i, j, v = sample_terms(block, c, grid, w,
+                                      lim.stride or stride)
         name = f'{"objective" if lim.objective else "output"}[{lim.block}:' \
                f'{limit.name}'
         b.add_rows(name + ']', *_limit_rows(spec, limit, lim, count, i, j,
@@ -331,7 +336,8 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
                relax: bool = False, *, grid: Grid | None = None,
                points: Sequence[tuple[int, np.ndarray]] = (),
                margin: float = 0.0, stride: int = 1,
-               minimize: str = 'output') -> DesignLP:
+               minimize: str = 'output',
+               deferred: Sequence[int] = ()) -> DesignLP:
     """
     Build the minimax LP (Eqs. 28-52) at a fixed final time.
 
@@ -376,6 +382,9 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
         ``E eps``; ``scale``: ``min F`` with the radius ``F eps`` too (F
         <= 1 iff tf is feasible for ``design.minimize: time``).  Not with
         ``relax``.
+    deferred : sequence of int
+        Samples whose output limits have a row at tf only as built (the
+        others are added where needed, :mod:`~shaper_ros.design.lazy`).
 
     With ``design.rigid_body: at_rest`` the rigid-body modes end at the
     target at rest (equality rows, once when every sample shares them)
@@ -407,9 +416,10 @@ def minimax_lp(spec: DesignSpec, final_time: float, intervals: int,
     for s, values in enumerate(samples):
         model = block_model(spec, values, grid.final_time)
         blocks.append(add_block(b, f'sample{s}', model, grid, w))
+        late = grid.count if s in deferred else None
         for i, c in enumerate(spec.constraints):
-            which.append(LimitRows(s, i, F, True) if c.objective
-                         else LimitRows(s, i, slack))
+            which.append(LimitRows(s, i, F, True, late) if c.objective
+                         else LimitRows(s, i, slack, stride=late))
     _add_limits(b, spec, blocks, grid, w, which, margin, stride)
     at_rest = spec.design.rigid_body == 'at_rest'
     for s, block in enumerate(blocks):

@@ -221,11 +221,12 @@ def check(spec: DesignSpec, dlp: DesignLP, x: np.ndarray,
         tol = ADD_TOL
     else:
         # the breakpoints without a row (uniform grid: the samples)
-        k = np.arange(1, K + 1)
-        free = (k % dlp.stride != 0) & (k < K)
+        k = np.arange(1, K + 1)[:, None]
+        strides = np.array([w.stride or dlp.stride for w in dlp.limits])
+        free = (k % strides[None, :] != 0) & (k < K)
         Y = X[np.cumsum(dlp.grid.steps)] @ rows.T
-        upper = np.where(free[:, None], Y, -np.inf)
-        lower = np.where(free[:, None], Y, np.inf)
+        upper = np.where(free, Y, -np.inf)
+        lower = np.where(free, Y, np.inf)
         at_up = at_lo = np.broadcast_to(dlp.grid.breakpoints[1:],
                                         (len(limits), K))
         tol = SAMPLE_TOL

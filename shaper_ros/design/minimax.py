@@ -56,6 +56,24 @@ def parameter_samples(spec: DesignSpec) -> list[dict]:
             for combo in itertools.product(*grids)]
 
 
+def inside_samples(spec: DesignSpec,
+                   samples: Sequence[Mapping[str, float]]) -> list[int]:
+    """
+    Return the indices of the grid's samples inside the uncertainty range.
+
+    Those of :func:`parameter_samples` not at a corner of the range.  The
+    worst case of a profile over a range is mostly at its ends (the
+    paper's minimax designs: the output of k1 = 0.7 on its level, the
+    other four samples 3-7 % under it); their output rows start at tf
+    only, and the lazy loop adds those a profile needs.
+    """
+    grid = parameter_samples(spec)
+    ends = {u.parameter: (u.low, u.high) for u in spec.uncertainty}
+    inside = [v for v in grid
+              if any(v[p] not in ends[p] for p in ends)]
+    return [i for i, v in enumerate(samples) if v in inside]
+
+
 def minimax_grid(spec: DesignSpec) -> Grid:
     """Return the minimax design's grid: N samples at tf / N (or at Ts)."""
     opts = spec.design
@@ -104,7 +122,7 @@ def minimax_design(spec: DesignSpec, say: Progress,
     points = PointSet()
     margin = MARGIN if continuous else 0.0
     dlp = minimax_lp(spec, tf, N, samples, grid=grid, margin=margin,
-                     stride=STRIDE)
+                     stride=STRIDE, deferred=inside_samples(spec, samples))
     say(f'solving {dlp.lp.summary()}')
     session = LPSession(dlp.lp, opts.solver_options(
         crossover=True, prefer=first_algorithm(dlp)), confirm=False)
@@ -301,4 +319,5 @@ def _failure(spec, status, message, log, t_start, dlp) -> DesignResult:
 
 
 __all__ = ['STRIDE', 'SIMPLEX_ROWS', 'first_algorithm', 'parameter_samples',
-           'minimax_grid', 'minimax_design', 'solve_minimax_lp']
+           'inside_samples', 'minimax_grid', 'minimax_design',
+           'solve_minimax_lp']
