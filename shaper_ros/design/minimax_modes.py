@@ -36,8 +36,9 @@ from .budget import check_intervals
 from .formulation import minimax_lp
 from .grid import final_steps, Grid
 from .lazy import MARGIN, PointSet
-from .minimax import (first_algorithm, minimax_design, minimax_grid,
-                      parameter_samples, solve_minimax_lp, STRIDE)
+from .minimax import (first_algorithm, inside_samples, minimax_design,
+                      minimax_grid, parameter_samples, solve_minimax_lp,
+                      STRIDE)
 from .plant import rigid_body_time
 from .result import (DesignResult, Progress, SearchPoint, solve_totals,
                      SolveLog)
@@ -183,7 +184,8 @@ def least_energy(spec: DesignSpec, say: Progress,
     margin = MARGIN if opts.limits == 'continuous' else 0.0
     dlp = minimax_lp(spec, grid.final_time, grid.intervals, samples,
                      grid=grid, margin=margin, stride=STRIDE,
-                     minimize='energy')
+                     minimize='energy',
+                     deferred=inside_samples(spec, samples))
     session = LPSession(dlp.lp, opts.solver_options(
         crossover=True, prefer=first_algorithm(dlp)))
     log: SolveLog = []
@@ -228,7 +230,9 @@ class _Scale:
         dlp = minimax_lp(spec, tf, grid.intervals, self.samples, grid=grid,
                          points=self.points.for_lp(tf) if lazy else (),
                          margin=MARGIN if continuous else 0.0,
-                         stride=STRIDE if lazy else 1, minimize='scale')
+                         stride=STRIDE if lazy else 1, minimize='scale',
+                         deferred=inside_samples(spec, self.samples)
+                         if lazy else ())
         session = LPSession(dlp.lp, spec.design.solver_options(
             crossover=True, prefer='simplex'))
         # warm from the last trial when the rows are the same (another tf)
