@@ -8,6 +8,7 @@ either design (time-optimal/robust and minimax) into a result.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+import functools
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -76,7 +77,8 @@ class DesignResult:
     nominal : Evaluation or None
         Figures of ``profile`` on the nominal plant (continuous time).
     raw_nominal : Evaluation or None
-        Figures of ``raw_profile`` on the nominal plant.
+        Figures of ``raw_profile`` on the nominal plant (taken when first
+        asked for: the report does not need them).
     dechattered : Dechattered or None
         The post-processing and its before/after comparison.
     bracket : tuple of float or None
@@ -113,7 +115,6 @@ class DesignResult:
     raw_profile: Profile | None = None
     final_time: float = float('nan')
     nominal: Evaluation | None = None
-    raw_nominal: Evaluation | None = None
     dechattered: Dechattered | None = None
     bracket: tuple[float, float] | None = None
     objective: float | None = None
@@ -128,6 +129,15 @@ class DesignResult:
     iterations: int = 0
     lp_summary: str = ''
     extra: dict = field(default_factory=dict)
+
+    @functools.cached_property
+    def raw_nominal(self) -> Evaluation | None:
+        """Figures of ``raw_profile`` on the nominal plant."""
+        if self.raw_profile is None:
+            return None
+        if self.raw_profile is self.profile and self.nominal is not None:
+            return self.nominal
+        return evaluate(self.spec, self.raw_profile)
 
     @property
     def ok(self) -> bool:
@@ -302,7 +312,6 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                 if e.values == nominal_values:
                     return e
         return evaluate(spec, p)
-    raw_nominal = nominal_of(raw)
     dech = None
     profile = raw
     mode = smoothing_mode(spec)
@@ -334,12 +343,12 @@ def finish_design(spec: DesignSpec, status: str, message: str, raw: Profile,
                                f'; not delivered: {refusal}')
             else:
                 profile = dech.profile
-    nominal = nominal_of(profile) if profile is not raw else raw_nominal
+    nominal = nominal_of(profile)
     return DesignResult(
         status=status, message=message, method=spec.design.method,
         spec=spec, profile=profile if status == 'optimal' else None,
         raw_profile=raw, final_time=tf, nominal=nominal,
-        raw_nominal=raw_nominal, dechattered=dech,
+        dechattered=dech,
         search=tuple(p for p, _ in log), solve_seconds=solve_seconds,
         lp_summary=dlp.lp.summary(), **solve_totals(log), extra=extra,
         **fields)
