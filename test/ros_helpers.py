@@ -70,16 +70,47 @@ class Probe(Node):
         super().__init__(name)
         self.messages: dict[str, list] = {}
         self._lock = threading.Lock()
+        self._drains: list = []
 
-    def record(self, msg_type, topic: str, qos=10) -> list:
-        """Subscribe and keep (monotonic time, message, info) tuples."""
+    def record(self, msg_type, topic: str, qos=10,
+               polled: bool = False) -> list:
+        """
+        Subscribe and keep (monotonic time, message, info) tuples.
+
+        ``polled``: taken by a thread of its own, past the executor (a
+        stream of 1 kHz that must arrive whole: on a loaded machine the
+        executor of this process fell behind two such streams by more
+        than their queues and lost a quarter of the forces); the time is
+        that of the take, within 20 ms of the arrival.
+        """
         store = self.messages.setdefault(topic, [])
+        if polled:
+            from shaper_ros.nodes.periodic import PeriodicThread
+            from shaper_ros.nodes.rclpy_compat import PolledGroup, take_all
+            sub = self.create_subscription(msg_type, topic, lambda *_: None,
+                                           qos, callback_group=PolledGroup())
+
+            def drain():
+                taken = take_all(sub)
+                now = time.monotonic()
+                with self._lock:
+                    store.extend((now, msg, info) for msg, info in taken)
+            thread = PeriodicThread(50.0, drain, f'probe {topic}')
+            thread.start()
+            self._drains.append(thread)
+            return store
 
         def callback(msg, info):
             with self._lock:
                 store.append((time.monotonic(), msg, info))
         self.create_subscription(msg_type, topic, callback, qos)
         return store
+
+    def destroy_node(self) -> None:
+        """Stop the polling threads, then destroy the node."""
+        for thread in self._drains:
+            thread.stop()
+        super().destroy_node()
 
     def count(self, topic: str) -> int:
         """Return the number of messages recorded on ``topic``."""

@@ -116,8 +116,8 @@ def system(ros, tmp_path_factory):
                      '-p', f'publish_rate:={RATE}')
     probe = Probe('probe_e2e')
     profiles = probe.record(Float64MultiArray, '/shaper/profile', LATCHED)
-    probe.record(Float64, '/force', 5000)
-    probe.record(JointState, '/joint_states', 5000)
+    probe.record(Float64, '/force', 5000, polled=True)
+    probe.record(JointState, '/joint_states', 5000, polled=True)
     probe.record(String, '/shaper/events', 100)
     try:
         with spinning(probe):
@@ -127,6 +127,7 @@ def system(ros, tmp_path_factory):
             assert wait_for_force_link(probe) > 0
             yield probe, profiles, logs
     finally:
+        probe.destroy_node()
         codes = [stop_process(p) for p in (shp, sim)]
         assert codes == [0, 0], [(p.log_path.read_text()[-2000:])
                                  for p in (shp, sim)]

@@ -409,6 +409,12 @@ def test_lp_profile_is_checked_where_it_is_delivered(monkeypatch, name,
     plain = design_profile(spec_from_dict(case_data(name, smoothing='none')))
     assert plain.status == 'numerical_error' and plain.profile is None
     assert 'failed verification: injected' in plain.message
+    if module is time_optimal:
+        # with a slack the smoothed profile is longer: the bracket's
+        # feasible end rests on the LP's profile, which is checked
+        slack = design_profile(spec_from_dict(case_data(
+            name, smoothing_slack=0.01)))
+        assert slack.status == 'numerical_error' and slack.profile is None
     own = 'verify_minimax' if name == 'minimax' else 'verify_reach'
     monkeypatch.setattr(smoothing, own, refuse(own))
     refused = design_profile(spec_from_dict(case_data(name)))

@@ -17,7 +17,11 @@ goes on from it with the limits held at every time: each trial LP grows by
 points where the exact trajectory exceeds a limit between its samples
 (:mod:`~shaper_ros.design.lazy`), the points carried from trial to trial.
 The sample-only bracket's infeasible end is infeasible under continuous
-limits too (they are stricter), so the continuous bracket starts from it.
+limits too (they are stricter), so the continuous bracket starts from it;
+and a trial feasible under continuous limits is feasible at the samples,
+so the finest level stops at its infeasible end (``low_end``) and the
+first continuous trial, a tolerance above it, usually closes both
+brackets (where it does not, the sample-only one is closed after).
 
 The final bracket ``[tf_lo, tf_hi]`` is certified at the requested N:
 gamma(tf_lo) < 1 and gamma(tf_hi) >= 1, with a relative width at most
