@@ -260,7 +260,7 @@ def bracket(gamma: Gamma, s0: float, slope: float, tol: float,
         ``max_evals`` ran out, with ``predict`` or with ``low_end``.
 
     """
-    lo = min((p for p in known if p.g < 0), key=lambda p: -p.s,
+    lo = max((p for p in known if p.g < 0), key=lambda p: p.s,
              default=None)
     hi = min((p for p in known if p.g >= 0), key=lambda p: p.s,
              default=None)
