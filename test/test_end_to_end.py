@@ -116,8 +116,8 @@ def system(ros, tmp_path_factory):
                      '-p', f'publish_rate:={RATE}')
     probe = Probe('probe_e2e')
     profiles = probe.record(Float64MultiArray, '/shaper/profile', LATCHED)
-    probe.record(Float64, '/force', 5000, polled=True)
-    probe.record(JointState, '/joint_states', 5000, polled=True)
+    probe.record(Float64, '/force', 20000, polled=True)
+    probe.record(JointState, '/joint_states', 20000, polled=True)
     probe.record(String, '/shaper/events', 100)
     try:
         with spinning(probe):

@@ -112,8 +112,8 @@ def recorded(ros, tmp_path_factory):
                        '-p', f'output:={bag_b}', '-p',
                        'max_chunk_seconds:=0.25')
     probe = Probe('probe_recording')
-    probe.record(Float64, '/force', 5000)
-    probe.record(JointState, '/joint_states', 5000)
+    probe.record(Float64, '/force', 20000, polled=True)
+    probe.record(JointState, '/joint_states', 20000, polled=True)
     probe.record(String, '/shaper/events', 100)
     profiles = probe.record(Float64MultiArray, '/shaper/profile', LATCHED)
     try:
@@ -136,6 +136,7 @@ def recorded(ros, tmp_path_factory):
             rec_b.wait(timeout=10)
             assert stop_process(rec_a) == 0, (root / 'rec_a.log').read_text()
     finally:
+        probe.destroy_node()
         for proc in (shp, sim, rec_a, rec_b):
             stop_process(proc)
     return {'a': bag_a, 'b': bag_b, 'forces': forces, 'root': root,
@@ -437,8 +438,8 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
                      '-p', 'command_timeout:=5.0',
                      '-p', 'initial_position:=[10.0, 10.0]')
     probe = Probe('probe_replay')
-    states = probe.record(JointState, '/joint_states', 20000)
-    replayed_forces = probe.record(Float64, '/force', 20000)
+    states = probe.record(JointState, '/joint_states', 20000, polled=True)
+    replayed_forces = probe.record(Float64, '/force', 20000, polled=True)
     try:
         with spinning(probe):
             wait_for(lambda: any(abs(m.position[0] - 10.0) < 5.0
@@ -468,6 +469,7 @@ def test_replay_drives_a_fresh_simulator(recorded, tmp_path):
             states = list(states)       # before the reset below
             tally = probe.call(Trigger, '/plant_simulator/reset').message
     finally:
+        probe.destroy_node()
         stop_process(sim)
     # replay sends the recorded forces, in order, spaced as they were
     # recorded (log times); the window's idle zeros may differ at its edges
