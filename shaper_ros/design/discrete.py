@@ -15,6 +15,23 @@ ZOH_KEPT = 32
 _ZOH: dict = {}
 
 
+def keep_last(store: dict, key, make, size: int):
+    """
+    Return ``store[key]``, made by ``make()`` and kept if it was not there.
+
+    ``store`` keeps the last ``size`` values made (none when size <= 0):
+    the caches of the discretizations and of the interval models.
+    """
+    value = store.get(key)
+    if value is None:
+        value = make()
+        while store and len(store) >= size:
+            store.pop(next(iter(store)))
+        if size > 0:
+            store[key] = value
+    return value
+
+
 def zoh(A: np.ndarray, B: np.ndarray, dt: float
         ) -> tuple[np.ndarray, np.ndarray]:
     """
@@ -43,9 +60,11 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float
     A = np.asarray(A, float)
     B = np.asarray(B, float)
     key = (A.shape, B.shape, float(dt), A.tobytes(), B.tobytes())
-    kept = _ZOH.get(key)
-    if kept is not None:
-        return kept
+    return keep_last(_ZOH, key, lambda: _zoh(A, B, dt), ZOH_KEPT)
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, dt: float
+         ) -> tuple[np.ndarray, np.ndarray]:
     batch, r = A.shape[:-2], A.shape[-1]
     B2 = B.reshape(batch + (r, -1))
     m = B2.shape[-1]
@@ -56,10 +75,6 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float
     out = (E[..., :r, :r], E[..., :r, r:].reshape(B.shape))
     for a in out:
         a.flags.writeable = False
-    while _ZOH and len(_ZOH) >= ZOH_KEPT:
-        _ZOH.pop(next(iter(_ZOH)))
-    if ZOH_KEPT > 0:
-        _ZOH[key] = out
     return out
 
 

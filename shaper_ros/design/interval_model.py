@@ -16,7 +16,7 @@ import math
 import numpy as np
 import scipy.linalg
 
-from .discrete import zoh, zoh_fractions
+from .discrete import keep_last, zoh, zoh_fractions
 
 # Taylor terms of y'''' about the midpoint before the norm bound of the
 # tail.
@@ -38,15 +38,9 @@ def interval_model(A: np.ndarray, B: np.ndarray,
     balancing and the step maps (``cache``) are computed once.
     """
     key = (A.shape, C.shape, A.tobytes(), B.tobytes(), C.tobytes())
-    model = _MODELS.get(key)
-    if model is None:
-        # copies: the caller's arrays may change after
-        model = IntervalModel(A.copy(), B.copy(), C.copy())
-        while _MODELS and len(_MODELS) >= MODELS_KEPT:
-            _MODELS.pop(next(iter(_MODELS)))
-        if MODELS_KEPT > 0:
-            _MODELS[key] = model
-    return model
+    # copies: the caller's arrays may change after
+    return keep_last(_MODELS, key, lambda: IntervalModel(
+        A.copy(), B.copy(), C.copy()), MODELS_KEPT)
 
 
 class IntervalModel:
